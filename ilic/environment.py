@@ -1,0 +1,127 @@
+"""Environments in contact with the end effector: F = −M_E(X)Ẍ + k_E(X, Ẋ, t) (eq. 6).
+
+F is the force the environment exerts on the robot, in task coordinates; it
+enters the arm's dynamics as f = JᵀF (eq. 5).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ilic import _validation as check
+from ilic.errors import InputError
+
+
+class Environment(ABC):
+    """An environment model of eq. 6 over task coordinates of dimension ``dim``."""
+
+    dim: int
+
+    @abstractmethod
+    def inertia(self, position: np.ndarray, time: float) -> np.ndarray | None:
+        """M_E(X) [same units as M_m], or None where it is zero (free motion)."""
+
+    @abstractmethod
+    def force(self, position: np.ndarray, velocity: np.ndarray, time: float) -> np.ndarray:
+        """k_E(X, Ẋ, t): the environment force without its inertial part."""
+
+    def in_contact(self, position: np.ndarray, time: float = 0.0) -> bool:
+        """Whether the end effector touches the environment at X."""
+        return False
+
+
+@dataclass(frozen=True)
+class FreeSpace(Environment):
+    """No environment: F = 0."""
+
+    dim: int
+
+    def inertia(self, position, time):
+        return None
+
+    def force(self, position, velocity, time):
+        return np.zeros(self.dim)
+
+
+@dataclass(frozen=True)
+class CompliantSurface(Environment):
+    """A compliant unilateral plane n·X = offset in task coordinates.
+
+    The free side is n·X > offset; the penetration is d = offset − n·X. In
+    contact (d > 0) the surface pushes along n with k_E = n·max(0, k d − c n·Ẋ)
+    (it never pulls) and, optionally, moves with the end effector with inertia
+    M_E = m_E n nᵀ. ``normal`` is normalised.
+    """
+
+    normal: np.ndarray  # n, unit, pointing from the surface into free space
+    offset: float  # [m or rad] position of the plane along n
+    stiffness: float  # k [N/m or N m/rad]
+    damping: float = 0.0  # c [N s/m or N m s/rad]
+    mass: float = 0.0  # m_E [kg or kg m²], environment inertia while in contact
+
+    def __post_init__(self) -> None:
+        normal = check.finite_array(self.normal, "normal")
+        if normal.ndim != 1 or not np.linalg.norm(normal) > 0:
+            raise InputError(f"normal must be a non-zero vector, got {normal.tolist()}")
+        object.__setattr__(self, "normal", normal / np.linalg.norm(normal))
+        object.__setattr__(self, "offset", float(check.finite_array(self.offset, "offset")))
+        for field in ("stiffness", "damping", "mass"):
+            value = float(check.finite_array(getattr(self, field), field))
+            if value < 0:
+                raise InputError(f"{field} must be >= 0, got {value}")
+            object.__setattr__(self, field, value)
+        if self.stiffness == 0:
+            raise InputError("stiffness must be > 0, got 0.0")
+
+    @property
+    def dim(self) -> int:  # type: ignore[override]
+        return int(self.normal.shape[0])
+
+    def penetration(self, position: np.ndarray) -> float:
+        """d = offset − n·X (> 0 in contact)."""
+        return self.offset - float(self.normal @ position)
+
+    def in_contact(self, position, time=0.0):
+        return self.penetration(position) > 0
+
+    def inertia(self, position, time):
+        if self.mass == 0 or not self.in_contact(position):
+            return None
+        return self.mass * np.outer(self.normal, self.normal)
+
+    def force(self, position, velocity, time):
+        depth = self.penetration(position)
+        if depth <= 0:
+            return np.zeros(self.dim)
+        push = self.stiffness * depth - self.damping * float(self.normal @ velocity)
+        return max(push, 0.0) * self.normal
+
+
+@dataclass(frozen=True)
+class UserEnvironment(Environment):
+    """Any model of eq. 6 given as functions: ``force(X, Ẋ, t)`` → k_E and,
+    optionally, ``inertia(X, t)`` → M_E (return None for none)."""
+
+    dim: int
+    force_function: Callable[[np.ndarray, np.ndarray, float], ArrayLike]
+    inertia_function: Callable[[np.ndarray, float], ArrayLike | None] | None = None
+    contact_function: Callable[[np.ndarray, float], bool] | None = None
+
+    def inertia(self, position, time):
+        if self.inertia_function is None:
+            return None
+        value = self.inertia_function(position, time)
+        return None if value is None else check.square_matrix(value, self.dim, "M_E")
+
+    def force(self, position, velocity, time):
+        return check.vector(self.force_function(position, velocity, time), self.dim, "k_E")
+
+    def in_contact(self, position, time=0.0):
+        if self.contact_function is not None:
+            return bool(self.contact_function(position, time))
+        return bool(np.any(self.force(position, np.zeros(self.dim), time) != 0))

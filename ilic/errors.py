@@ -1,0 +1,43 @@
+"""Exceptions raised by ilic: one base class, one subclass per failure mode."""
+
+from __future__ import annotations
+
+
+class IlicError(Exception):
+    """Base class of every error ilic raises on purpose."""
+
+
+class InputError(IlicError, ValueError):
+    """An argument has the wrong shape, type, range, or is not finite."""
+
+
+class RobotNotFoundError(IlicError, LookupError):
+    """A robot name is neither bundled, nor in example-robot-data, nor a file."""
+
+
+class UrdfError(IlicError):
+    """A URDF file is missing, malformed, or describes meaningless dynamics."""
+
+
+class FrameNotFoundError(IlicError, LookupError):
+    """A frame name does not exist in the robot model."""
+
+
+class JointNotFoundError(IlicError, LookupError):
+    """A joint name does not exist in the robot model."""
+
+
+class TrajectoryError(IlicError):
+    """A reference trajectory is invalid for the trial (too short, wrong start, ...)."""
+
+
+class InverseKinematicsError(IlicError):
+    """Inverse kinematics did not converge."""
+
+
+class DivergenceError(IlicError):
+    """A simulated trial diverged (non-finite or runaway state)."""
+
+
+class HistoryError(IlicError):
+    """A learning history file is missing, truncated, or does not match the setup."""

@@ -1,0 +1,201 @@
+"""The learning law m_{k+1} = m_k + L(q_k) w_k (eq. 16; eq. 46 with noisy w) and ``learn``."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy import signal
+
+from ilic import _validation as check
+from ilic.errors import IlicError, InputError
+from ilic.records import History, TrialRecord
+from ilic.setup import Setup
+from ilic.simulator import run_trial
+
+GainFunction = Callable[[np.ndarray], ArrayLike]
+
+
+@dataclass(frozen=True)
+class QFilter:
+    """Zero-phase low-pass Q-filter on the learning update: Butterworth of ``order``,
+    run forwards and backwards (scipy ``sosfiltfilt``), ``cutoff_hz`` [Hz]."""
+
+    cutoff_hz: float
+    order: int = 4
+
+    def __post_init__(self) -> None:
+        check.positive(self.cutoff_hz, "cutoff_hz", "Hz")
+        if not isinstance(self.order, int) or self.order < 1:
+            raise InputError(f"order must be an integer >= 1, got {self.order!r}")
+
+    def apply(self, update: np.ndarray, sampling_rate: float) -> np.ndarray:
+        """Filter each column of ``update`` (N, n) along time."""
+        nyquist = sampling_rate / 2
+        if self.cutoff_hz >= nyquist:
+            raise InputError(
+                f"cutoff_hz must be below the Nyquist frequency {nyquist:g} Hz, "
+                f"got {self.cutoff_hz}"
+            )
+        sos = signal.butter(self.order, self.cutoff_hz, fs=sampling_rate, output="sos")
+        return signal.sosfiltfilt(sos, update, axis=0)
+
+
+@dataclass(frozen=True)
+class LearningLaw:
+    """Eq. 16, m_{k+1}(t) = m_k(t) + L(q_k(t)) w_k(t), with L ∈ R^{n×m}.
+
+    ``gain`` is a constant (n, m) matrix (a vector is a diagonal when n = m) or a
+    function q → L(q). ``q_filter`` optionally low-passes the update L w_k (zero phase)
+    before it is added.
+    """
+
+    gain: np.ndarray | GainFunction
+    q_filter: QFilter | None = None
+
+    def gain_at(self, q: np.ndarray, n: int, m: int) -> np.ndarray:
+        """L(q), checked to be (n, m) and finite."""
+        value = self.gain(q) if callable(self.gain) else self.gain
+        array = check.finite_array(value, "learning gain L")
+        if array.ndim == 1 and n == m and array.shape == (n,):
+            array = np.diag(array)
+        if array.shape != (n, m):
+            raise InputError(f"learning gain L must be ({n}, {m}), got shape {array.shape}")
+        return array
+
+    def gains_along(self, q: np.ndarray, m: int) -> np.ndarray:
+        """L(q_i) at every sample, shape (N, n, m)."""
+        count, n = q.shape
+        if not callable(self.gain):
+            return np.broadcast_to(self.gain_at(q[0], n, m), (count, n, m))
+        return np.stack([self.gain_at(q[i], n, m) for i in range(count)])
+
+    def update(self, record: TrialRecord, sampling_rate: float) -> np.ndarray:
+        """m_{k+1} from a trial's record (uses ``w_measured``, eq. 46 when noisy)."""
+        gains = self.gains_along(record.q, record.w_measured.shape[1])
+        step = np.einsum("inm,im->in", gains, record.w_measured)
+        if self.q_filter is not None:
+            step = self.q_filter.apply(step, sampling_rate)
+        return record.m + step
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-serialisable description for a history's metadata."""
+        gain = "function of q" if callable(self.gain) else np.asarray(self.gain).tolist()
+        q_filter = None if self.q_filter is None else vars(self.q_filter)
+        return {"gain": gain, "q_filter": q_filter}
+
+
+def setup_metadata(setup: Setup) -> dict[str, Any]:
+    """JSON-serialisable description of a setup (for histories and summaries)."""
+    robot, settings = setup.robot, setup.settings
+    return {
+        "robot": robot.name,
+        "urdf": str(robot.urdf_path) if robot.urdf_path else None,
+        "locked_joints": robot.locked_joints,
+        "joint_names": robot.joint_names,
+        "task": setup.task.label,
+        "axes": list(setup.task.axis_names),
+        "units": list(setup.task.units),
+        "impedance": {
+            "Mm": setup.impedance.inertia.tolist(),
+            "Cm": setup.impedance.damping.tolist(),
+            "Km": setup.impedance.stiffness.tolist(),
+        },
+        "Kp": setup.gains.stiffness.tolist(),
+        "Kv": setup.gains.damping.tolist(),
+        "sampling_rate": settings.sampling_rate,
+        "samples": settings.samples,
+        "substeps": settings.substeps,
+        "error_form": setup.error_form,
+        "environment": repr(setup.environment),
+    }
+
+
+def new_history(setup: Setup, law: LearningLaw, ideal: Any | None = None) -> History:
+    """An empty history for a setup, with its references (and ideal response if given)."""
+    joint, task = setup.joint_samples, setup.task_samples
+    reference = {
+        "time": setup.settings.time,
+        "x_ref": task.position, "xd_ref": task.velocity, "xdd_ref": task.acceleration,
+        "q_ref": joint.position, "v_ref": joint.velocity,
+    }  # fmt: skip
+    if ideal is not None:
+        reference.update(x_ideal=ideal.position, xd_ideal=ideal.velocity, force_ideal=ideal.force)
+    return History({**setup_metadata(setup), "law": law.describe()}, reference)
+
+
+def learn(
+    setup: Setup,
+    law: LearningLaw,
+    trials: int,
+    *,
+    path: str | os.PathLike | None = None,
+    feedforward: ArrayLike | None = None,
+    history: History | None = None,
+    progress: bool = True,
+    trial_runner: Callable[[Setup, np.ndarray, int], TrialRecord] | None = None,
+) -> History:
+    """Run ``trials`` trials, updating m by eq. 16 after each; m_0 = ``feedforward`` (default 0).
+
+    With ``path`` the history is saved after every trial, so an interrupted or failing
+    run keeps every finished trial; a trial that fails (e.g. diverges) is recorded in
+    ``history.failure`` and its error re-raised after saving. ``history`` continues
+    an earlier run from its last trial's update. ``trial_runner`` replaces
+    :func:`run_trial` (e.g. to add sensing).
+    """
+    if not isinstance(trials, int) or trials < 1:
+        raise InputError(f"trials must be an integer >= 1, got {trials!r}")
+    runner = trial_runner or (lambda s, m, k: run_trial(s, m, trial=k))
+    if history is None:
+        history = new_history(setup, law)
+        m_k = (
+            np.zeros((setup.settings.samples, setup.robot.nv))
+            if feedforward is None
+            else check.samples(feedforward, setup.settings.samples, setup.robot.nv, "feedforward")
+        )
+    else:
+        m_k = law.update(history.trials[-1], setup.settings.sampling_rate)
+    start = len(history)
+    bar = _progress(trials, progress)
+    try:
+        for k in range(start, start + trials):
+            try:
+                record = runner(setup, m_k, k)
+            except IlicError as e:
+                history.failure = f"trial {k}: {e}"
+                raise
+            history.append(record)
+            if path is not None:
+                history.save(path)
+            m_k = law.update(record, setup.settings.sampling_rate)
+            if bar is not None:
+                bar.set_postfix_str(_postfix(record), refresh=False)
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+        if path is not None and history.failure is not None:
+            history.save(path)
+    return history
+
+
+def _postfix(record: TrialRecord) -> str:
+    sup = np.abs(record.w).max(axis=0)
+    return "sup|w| " + " ".join(f"{s:.3g}" for s in sup)
+
+
+def _progress(total: int, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="trial", desc="learning", leave=True)
+
+
+def history_path(directory: str | os.PathLike, name: str = "history.npz") -> Path:
+    return Path(directory) / name

@@ -1,0 +1,171 @@
+"""What a trial leaves behind (TrialRecord) and a learning run's trials (History): save / load."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import zipfile
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from ilic.errors import HistoryError, InputError
+
+#: Per-sample arrays of a trial, in the order they are saved.
+TRIAL_ARRAYS = (
+    "q", "v", "a", "x", "xd", "xdd", "force", "u", "m", "w", "w_measured", "contact",
+)  # fmt: skip
+
+NormKind = Literal["sup", "rms", "alpha"]
+
+
+@dataclass(frozen=True)
+class TrialRecord:
+    """Everything a real controller would log in one trial, at each sample t_i.
+
+    Joint space (N, n): q [rad|m], v = q̇, a = q̈, u (eq. 7 total), m (feedforward).
+    Task space (N, m): x = X, xd = Ẋ, xdd = Ẍ, force = F (eq. 6), w (eq. 13 or 44, from the
+    true state), w_measured (the w the learning law saw: from sensed signals when sensing
+    is on, else equal to w). ``contact`` (N,) is True where the environment touches.
+    """
+
+    time: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    x: np.ndarray
+    xd: np.ndarray
+    xdd: np.ndarray
+    force: np.ndarray
+    u: np.ndarray
+    m: np.ndarray
+    w: np.ndarray
+    w_measured: np.ndarray
+    contact: np.ndarray
+
+    @property
+    def samples(self) -> int:
+        return int(self.time.shape[0])
+
+
+def norms(signal: np.ndarray, time: np.ndarray, kind: NormKind = "sup", alpha: float = 1.0):
+    """Per-axis norm over a trial: sup |b|, RMS, or the α-norm sup e^{−αt}|b(t)| of eq. 19."""
+    signal = np.asarray(signal, dtype=float)
+    if kind == "sup":
+        return np.abs(signal).max(axis=-2)
+    if kind == "rms":
+        return np.sqrt(np.mean(signal**2, axis=-2))
+    if kind == "alpha":
+        if not alpha > 0:
+            raise InputError(f"alpha must be > 0, got {alpha}")
+        weight = np.exp(-alpha * np.asarray(time))[:, None]
+        return np.abs(signal * weight).max(axis=-2)
+    raise InputError(f"norm kind must be 'sup', 'rms' or 'alpha', got {kind!r}")
+
+
+class History:
+    """The trials of a learning run, in order, with the run's description.
+
+    ``metadata`` is JSON-serialisable (robot, task, impedance, gains, law, ...);
+    ``reference`` holds arrays shared by every trial (time, X_d, Ẋ_d, Ẍ_d, q_d, q̇_d,
+    and, where known, the ideal response X_e, F_e).
+    """
+
+    def __init__(self, metadata: dict[str, Any], reference: dict[str, np.ndarray]) -> None:
+        self.metadata = dict(metadata)
+        self.reference = {k: np.asarray(v) for k, v in reference.items()}
+        self.trials: list[TrialRecord] = []
+        self.failure: str | None = None
+
+    def __len__(self) -> int:
+        return len(self.trials)
+
+    def __getitem__(self, k: int) -> TrialRecord:
+        try:
+            return self.trials[k]
+        except IndexError:
+            raise InputError(
+                f"trial {k} does not exist: the history has trials 0..{len(self) - 1}"
+            ) from None
+
+    def append(self, record: TrialRecord) -> None:
+        self.trials.append(record)
+
+    @property
+    def time(self) -> np.ndarray:
+        return self.reference["time"]
+
+    def stacked(self, name: str) -> np.ndarray:
+        """One per-sample quantity over all trials, shape (K, N, ...)."""
+        if name not in TRIAL_ARRAYS:
+            raise InputError(f"unknown quantity {name!r}; quantities: {', '.join(TRIAL_ARRAYS)}")
+        return np.stack([getattr(trial, name) for trial in self.trials])
+
+    def error_norms(
+        self, quantity: str = "w", kind: NormKind = "sup", alpha: float = 1.0
+    ) -> np.ndarray:
+        """Per trial and per axis norms, shape (K, m), of ``quantity``: ``w``, ``w_measured``,
+        ``reference_error`` (X_d − X_k) or ``ideal_error`` (X_e − X_k)."""
+        if quantity == "reference_error":
+            signal = self.reference["x_ref"][None] - self.stacked("x")
+        elif quantity == "ideal_error":
+            if "x_ideal" not in self.reference:
+                raise InputError("this history has no ideal response X_e")
+            signal = self.reference["x_ideal"][None] - self.stacked("x")
+        else:
+            signal = self.stacked(quantity)
+        return norms(signal, self.time, kind, alpha)
+
+    # -- persistence ---------------------------------------------------------
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write an .npz file (arrays) with JSON metadata, atomically (temp file + rename)."""
+        path = Path(path)
+        arrays: dict[str, np.ndarray] = {f"reference/{k}": v for k, v in self.reference.items()}
+        for name in TRIAL_ARRAYS:
+            if self.trials:
+                arrays[f"trials/{name}"] = self.stacked(name)
+        info = {"metadata": self.metadata, "trials": len(self), "failure": self.failure,
+                "format": "ilic-history-1"}  # fmt: skip
+        arrays["metadata.json"] = np.frombuffer(json.dumps(info).encode(), dtype=np.uint8)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+        try:
+            with os.fdopen(handle, "wb") as stream:
+                np.savez(stream, **arrays)
+            os.replace(temporary, path)
+        except BaseException:
+            Path(temporary).unlink(missing_ok=True)
+            raise
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> History:
+        """Read a history written by :meth:`save`; a missing or damaged file is a HistoryError."""
+        path = Path(path)
+        if not path.is_file():
+            raise HistoryError(f"history file not found: {path}")
+        try:
+            with np.load(path, allow_pickle=False) as archive:
+                contents = {key: archive[key] for key in archive.files}
+        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
+            raise HistoryError(f"{path} is not a readable ilic history (truncated?): {e}") from e
+        if "metadata.json" not in contents:
+            raise HistoryError(f"{path} is not an ilic history: no metadata.json inside")
+        info = json.loads(contents.pop("metadata.json").tobytes().decode())
+        reference = {
+            k.removeprefix("reference/"): v for k, v in contents.items() if k.startswith("reference/")
+        }
+        history = cls(info["metadata"], reference)
+        history.failure = info.get("failure")
+        count = int(info["trials"])
+        if count:
+            stacks = {name: contents[f"trials/{name}"] for name in TRIAL_ARRAYS}
+            names = [f.name for f in fields(TrialRecord)]
+            for k in range(count):
+                values = {name: stacks[name][k] for name in TRIAL_ARRAYS}
+                history.append(TrialRecord(time=reference["time"], **values))
+            assert len(names) == len(TRIAL_ARRAYS) + 1
+        return history

@@ -1,0 +1,150 @@
+"""One trial of eqs. 2 and 7 with the environment of eq. 6, sampled like a real controller.
+
+The controller computes u_i = K_v(q̇_d − q̇) + K_p(q_d − q) + m_k at t_i = i/f_s and
+holds it until t_{i+1} (zero-order hold). Inside a sample the arm and the
+environment are integrated together with ``substeps`` RK4 steps of (q, q̇):
+
+- M_E = 0: q̈ = M⁻¹(u + Jᵀk_E − V) by Pinocchio's ABA;
+- M_E ≠ 0 (environment inertia in contact): eq. 27,
+  (M + JᵀM_E J) q̈ = u + Jᵀk_E − V − JᵀM_E J̇q̇, so Ẍ is never lagged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike
+
+from ilic import _validation as check
+from ilic.errors import DivergenceError
+from ilic.records import TrialRecord
+from ilic.setup import Setup
+
+
+class _ArmInContact:
+    """The closed-loop arm + environment right-hand side, evaluated without re-validation."""
+
+    def __init__(self, setup: Setup) -> None:
+        self.setup = setup
+        self.model = setup.robot.model
+        self.data = self.model.createData()
+        self.task = setup.task
+        self.environment = setup.environment
+        self.axes = list(setup.task.axes)
+
+    def kinematics(self, q: np.ndarray, v: np.ndarray):
+        x, jac, jdv = self.task._full(q, v)  # noqa: SLF001 - trusted, already validated
+        jac = jac[self.axes]
+        return x[self.axes], jac, jdv[self.axes]
+
+    def acceleration(
+        self, q: np.ndarray, v: np.ndarray, torque: np.ndarray, time: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+        """q̈ and (X, Ẋ, Ẍ, F, contact) at one state under joint torque ``torque``."""
+        x, jac, jdv = self.kinematics(q, v)
+        xd = jac @ v
+        env = self.environment
+        stiffness_force = env.force(x, xd, time)
+        env_inertia = env.inertia(x, time)
+        drive = torque + jac.T @ stiffness_force
+        if env_inertia is None:
+            qdd = pin.aba(self.model, self.data, q, v, drive)
+            xdd = jac @ qdd + jdv
+            force = stiffness_force
+        else:
+            mass = pin.crba(self.model, self.data, q)
+            mass = np.triu(mass) + np.triu(mass, 1).T
+            bias = pin.nonLinearEffects(self.model, self.data, q, v)
+            coupled = mass + jac.T @ env_inertia @ jac
+            qdd = np.linalg.solve(coupled, drive - bias - jac.T @ env_inertia @ jdv)
+            xdd = jac @ qdd + jdv
+            force = stiffness_force - env_inertia @ xdd
+        contact = bool(np.any(stiffness_force != 0)) or env_inertia is not None
+        return qdd, x, xd, xdd, force, contact
+
+
+def run_trial(
+    setup: Setup,
+    feedforward: ArrayLike | None = None,
+    *,
+    trial: int = 0,
+    initial_state: tuple[ArrayLike, ArrayLike] | None = None,
+    disturbance: ArrayLike | None = None,
+) -> TrialRecord:
+    """Simulate one trial with feedforward m_k (N, n) (default 0) and return its record.
+
+    ``initial_state`` overrides (q_k(0), q̇_k(0)) (A'6); ``disturbance`` d_k(t) (N, n)
+    enters the dynamics as in eq. 45, M q̈ + N + d = m + f, held over each sample.
+    Raises DivergenceError naming the trial and time if the state becomes non-finite
+    or a joint speed exceeds ``settings.runaway_speed``.
+    """
+    settings = setup.settings
+    n, count, dt = setup.robot.nv, settings.samples, settings.dt
+    m_k = (
+        np.zeros((count, n))
+        if feedforward is None
+        else check.samples(feedforward, count, n, "feedforward")
+    )
+    d_k = None if disturbance is None else check.samples(disturbance, count, n, "disturbance")
+    if initial_state is None:
+        q, v = setup.initial_state
+    else:
+        q = check.vector(initial_state[0], n, "initial_state[0] (q)")
+        v = check.vector(initial_state[1], n, "initial_state[1] (v)")
+    q, v = q.copy(), v.copy()
+
+    arm = _ArmInContact(setup)
+    kp, kv = setup.gains.stiffness, setup.gains.damping
+    joint = setup.joint_samples
+    m_dim = setup.task.dim
+    out = {name: np.empty((count, n)) for name in ("q", "v", "a", "u")}
+    task_out = {name: np.empty((count, m_dim)) for name in ("x", "xd", "xdd", "force")}
+    contact = np.zeros(count, dtype=bool)
+    h = dt / settings.substeps
+    limit = settings.runaway_speed
+    time = settings.time
+
+    for i in range(count):
+        t = time[i]
+        u = kv @ (joint.velocity[i] - v) + kp @ (joint.position[i] - q) + m_k[i]
+        torque = u if d_k is None else u - d_k[i]
+        qdd, x, xd, xdd, force, touching = arm.acceleration(q, v, torque, t)
+        out["q"][i], out["v"][i], out["a"][i], out["u"][i] = q, v, qdd, u
+        task_out["x"][i], task_out["xd"][i], task_out["xdd"][i] = x, xd, xdd
+        task_out["force"][i], contact[i] = force, touching
+        if i == count - 1:
+            break
+        a1 = qdd
+        for step in range(settings.substeps):
+            ts = t + step * h
+            if step:
+                a1 = arm.acceleration(q, v, torque, ts)[0]
+            q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
+            a2 = arm.acceleration(q2, v2, torque, ts + 0.5 * h)[0]
+            q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
+            a3 = arm.acceleration(q3, v3, torque, ts + 0.5 * h)[0]
+            q4, v4 = q + h * v3, v + h * a3
+            a4 = arm.acceleration(q4, v4, torque, ts + h)[0]
+            q = q + h / 6.0 * (v + 2 * v2 + 2 * v3 + v4)
+            v = v + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            raise DivergenceError(
+                f"trial {trial} diverged at t = {time[i + 1]:.4f} s (sample {i + 1} of {count}): "
+                "the state is not finite"
+            )
+        if np.abs(v).max() > limit:
+            j = int(np.argmax(np.abs(v)))
+            raise DivergenceError(
+                f"trial {trial} diverged at t = {time[i + 1]:.4f} s (sample {i + 1} of {count}): "
+                f"{setup.robot.joint_names[j]} speed {v[j]:.4g} exceeds runaway_speed {limit:g}"
+            )
+
+    ref = setup.task_samples
+    w = setup.impedance.error(
+        task_out["x"], task_out["xd"], task_out["xdd"], task_out["force"],
+        ref.position, ref.velocity, ref.acceleration,
+        form=setup.error_form, desired_force=setup.desired_force,
+    )  # fmt: skip
+    return TrialRecord(
+        time=time, m=m_k, w=w, w_measured=w, contact=contact, **out, **task_out
+    )

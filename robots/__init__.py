@@ -1,0 +1,1 @@
+"""Robot descriptions bundled with ilic (installed as ``ilic.robots``)."""
