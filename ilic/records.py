@@ -75,7 +75,7 @@ class History:
     """
 
     def __init__(self, metadata: dict[str, Any], reference: dict[str, np.ndarray]) -> None:
-        self.metadata = dict(metadata)
+        self.metadata = json.loads(json.dumps(metadata))  # JSON-native, as after a load
         self.reference = {k: np.asarray(v) for k, v in reference.items()}
         self.trials: list[TrialRecord] = []
         self.failure: str | None = None

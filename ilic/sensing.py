@@ -7,47 +7,51 @@ of a second numerical differentiation. Section 5.1: the joints are read by incre
 encoders (joint 1 prismatic, 0.01044 mm per pulse; joints 2 and 3, 600 and 800 pulses per
 revolution) and the contact force by a Lord force sensor.
 
-End treatment of :func:`fft_derivatives`. A trial is not periodic, and the FFT treats it as
-periodic, so a mismatch at the ends leaks into every frequency. Six ways of fixing the ends
-were compared on ``sin(2 pi 1.3 t + 0.4)`` plus a cubic trend (3600 samples, dt = 1/244 s,
-cutoff 10 Hz); worst error relative to the largest true value, within 1 s of an end:
+End treatment of :func:`fft_derivatives`. A trial is not periodic, but the FFT treats it
+as periodic, so a mismatch at the ends leaks into every frequency. Six treatments were
+compared on x = sin(2 pi t + 0.4) plus a quartic trend, 3600 samples, dt = 1/244 s, cutoff
+10 Hz (end derivatives estimated as below); worst error within 1 s of an end, relative to
+the largest true value:
 
-=====================================================================  ========  ========
-extension of the record                                                 x_dot     x_ddot
-=====================================================================  ========  ========
-mirror (even) extension to 2N, no trend                                 0.86      3.5
-subtract the line through the end values, periodic                      0.37      1.8
-subtract the line, odd extension about the end points                   0.10      0.99
-subtract the cubic Hermite (end values and slopes), periodic            0.037     0.33
-subtract the quintic Hermite (values, slopes, curvatures), periodic     0.0041    0.068
-subtract the cubic matching values and curvatures, odd extension        0.0009    0.008
-=====================================================================  ========  ========
+===================================================================  =======  =======
+treatment of the ends                                                 x_dot    x_ddot
+===================================================================  =======  =======
+mirror (even) extension to 2N, no trend                               0.88     4.6
+subtract the line through the end values, periodic                    0.34     1.9
+subtract that line, odd extension about the end samples               0.078    0.92
+subtract the cubic Hermite (end values and slopes), periodic          0.047    0.60
+subtract the quintic Hermite (values, slopes, curvatures), periodic   0.0014   0.021
+**subtract the cubic matching values and curvatures, odd extension**  0.00096  0.0081
+===================================================================  =======  =======
 
-The last one is used (the end derivatives in the table are estimated as below). An odd
-extension about an end sample, ``r(-t) = -r(t)``, continues every odd derivative
-(slope, third derivative, ...) automatically, so only the even ones have to be made to
-vanish: after subtracting a cubic that matches the end values and curvatures, the extended
-residual has continuous derivatives up to the third, and the first mismatch is in the
-fourth; a periodic extension after the quintic Hermite is only continuous up to the second,
-and needs end slopes too. The end values and curvatures are estimated by a least-squares
-quartic over the first and last ``1.5 / cutoff_hz`` seconds (at least 6 samples): a
-shorter window is noisier, a longer one is biased for content near the pass band.
+The last is used. An odd extension about an end sample, r(-t) = -r(t), continues every odd
+derivative (slope, third derivative) by itself, so only the even ones must be made to
+vanish: after subtracting the cubic that matches the end values and curvatures, the
+extended residual is continuous up to its third derivative (the quintic Hermite with a
+periodic extension only up to the second, and it needs end slopes as well). End values
+and curvatures are estimated by least-squares quartics over the first and last
+1.5 / cutoff_hz seconds (at least 6 samples): a shorter window is noisier, a longer one
+is biased for content approaching the pass-band edge.
 
-What remains at the ends is that estimate: by symmetry, the filtered position and
-acceleration at the first and last sample are exactly the end fit's value and curvature,
-and the end-fit error fades into the interior over about ``1 / cutoff_hz``. Hence the ends
-are less accurate and noisier than the interior: measured (dt = 1/244 s, cutoff 10 Hz, a
-sine of frequency f plus a cubic), the worst relative error in the interior (more than 1 s
-from the ends) and within 1 s of an end:
+What is left at the ends is that estimate: by symmetry, the filtered position and
+acceleration at the first and last samples are the end fit's value and curvature, and the
+fit's error fades over about 1 / cutoff_hz into the record. Measured on the signal above
+with the sine at frequency f, worst relative error more than 1 s from the ends / within
+1 s of an end:
 
-- f = 1 Hz:   interior x_dot 3e-7, x_ddot 1.5e-6; ends x_dot 9e-4, x_ddot 8e-3;
-- f = 2.5 Hz: interior x_dot 4e-6, x_ddot 7e-6;   ends x_dot 1.1e-2, x_ddot 3.6e-2;
-- f = 4 Hz:   ends x_dot 7e-2, x_ddot 0.25 (content near the pass-band edge, cutoff / 2,
-  cannot be extrapolated well from 1.5 / cutoff_hz seconds);
+- f = 0.5 Hz: x_dot 4e-8 / 8e-5,  x_ddot 6e-7 / 1.2e-3;
+- f = 1 Hz:   x_dot 6e-7 / 1e-3,  x_ddot 4e-6 / 8e-3;
+- f = 2.5 Hz: x_dot 6e-6 / 1.1e-2, x_ddot 2e-5 / 3.6e-2;
+- f = 4 Hz:   x_dot 3e-5 / 7.5e-2, x_ddot 4e-5 / 0.25 (near the pass-band edge, 5 Hz).
 
-and white noise on x gives a derivative noise whose standard deviation at the first and
-last samples is about 11 (x_dot) and 17 (x_ddot) times its interior value. A cubic is
-reproduced exactly, ends included.
+A cubic is reproduced exactly, ends included. The price is paid by noise and by content
+above the cutoff, both of which the end fits pass more than the filter does: white noise
+on x gives a derivative noise whose standard deviation at the end samples is about 11
+(x_dot) and 17 (x_ddot) times the interior one (which is still 28 and 170 times below that
+of :func:`central_differences`); a sinusoid above the cutoff, cut to 8e-4 (12 Hz) or
+1.3e-4 (30 Hz) of its amplitude more than 1 s from the ends, survives in the first and
+last few samples (at 12 Hz fully; at 30 Hz 0.6 of its amplitude in x, and 0.06 of its
+second derivative in x_ddot).
 """
 
 from __future__ import annotations
@@ -379,9 +383,7 @@ class ForceSensorNoise:
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, ForceSensorNoise):
             return NotImplemented
-        return bool(
-            np.array_equal(self.std, other.std) and np.array_equal(self.bias, other.bias)
-        )
+        return bool(np.array_equal(self.std, other.std) and np.array_equal(self.bias, other.bias))
 
     def __hash__(self) -> int:
         return hash((self.std.tobytes(), self.bias.tobytes()))
@@ -396,7 +398,5 @@ class ForceSensorNoise:
                 f"{true.shape}"
             )
         if not isinstance(rng, np.random.Generator):
-            raise InputError(
-                f"rng must be a numpy.random.Generator, got {type(rng).__name__}"
-            )
+            raise InputError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
         return true + self.bias + self.std * rng.standard_normal(true.shape)

@@ -1,0 +1,5 @@
+"""Ready-made experiments: the paper's TT3000 study (Section 5) and others."""
+
+from ilic.experiments.tt3000 import Experiment, tt3000_paper
+
+__all__ = ["Experiment", "tt3000_paper"]

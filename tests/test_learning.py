@@ -1,0 +1,141 @@
+"""Learning law (eq. 16), Q-filter, learn() saving as it goes, History round trip,
+the ideal response (eqs. 21–22), and convergence X_k → X_e."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import ilic
+from ilic.environment import CompliantSurface
+from ilic.errors import DivergenceError, HistoryError, InputError
+from ilic.ideal_response import ideal_response
+from ilic.impedance import TargetImpedance
+from ilic.learning import LearningLaw, QFilter, learn, new_history
+from ilic.records import History
+from ilic.reference import paper_reference
+from ilic.setup import FeedbackGains, Setup, TrialSettings
+
+IMPEDANCE = TargetImpedance([50.0, 40.0, 40.0], [200.0, 200.0, 200.0], [800.0, 1000.0, 1000.0])
+
+
+def matched_setup(robot, samples=900, environment=None) -> tuple[Setup, LearningLaw]:
+    """PD gains matched to the target (K_p = M̄ M_m⁻¹K_m) on joints 2–3, joint 1 stiff."""
+    mass = robot.mass_matrix([0.0, 2.3, 1.7])
+    kp, kv, gain = np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3))
+    kp[0, 0], kv[0, 0], gain[0, 0] = 20000.0, 3000.0, 10.0
+    kp[1:, 1:], kv[1:, 1:] = 25.0 * mass[1:, 1:], 5.0 * mass[1:, 1:]
+    gain[1:, 1:] = 0.5 * mass[1:, 1:] / 40.0
+    setup = Setup(robot, ilic.JointSpace(robot), IMPEDANCE, FeedbackGains(kp, kv),
+                  paper_reference(), TrialSettings(244.0, samples), environment)  # fmt: skip
+    return setup, LearningLaw(gain, QFilter((0.5, None, None)))
+
+
+def test_update_is_eq16(tt3000) -> None:
+    setup, law = matched_setup(tt3000, samples=200)
+    record = ilic.run_trial(setup) if hasattr(ilic, "run_trial") else None
+    from ilic.simulator import run_trial
+
+    record = run_trial(setup)
+    plain = LearningLaw(law.gain)
+    np.testing.assert_allclose(plain.update(record, 244.0), record.m + record.w @ law.gain.T)
+    by_function = LearningLaw(lambda q: law.gain * (1.0 + q[2]))
+    expected = record.m + np.einsum("ij,nj->ni", law.gain, record.w) * (1.0 + record.q[:, 2:3])
+    np.testing.assert_allclose(by_function.update(record, 244.0), expected)
+
+
+def test_q_filter_passes_slow_and_stops_fast() -> None:
+    fs = 244.0
+    t = np.arange(3600) / fs
+    slow, fast = np.sin(2 * np.pi * 0.1 * t), np.sin(2 * np.pi * 20.0 * t)
+    update = np.stack([slow + fast, slow + fast], axis=1)
+    out = QFilter((1.0, None)).apply(update, fs)
+    interior = slice(500, -500)  # 2 s from the ends
+    assert np.abs(out[interior, 0] - slow[interior]).max() < 1e-3
+    # mirror padding flattens the slope at the ends (over ~1/cutoff), never rings
+    assert np.abs(out[:, 0] - slow).max() < 0.12
+    np.testing.assert_array_equal(out[:, 1], update[:, 1])
+    with pytest.raises(InputError, match=r"cutoff_hz must be below the Nyquist frequency 122 Hz"):
+        QFilter(150.0).apply(update, fs)
+    with pytest.raises(InputError, match=r"cutoff_hz must have one value per joint \(2\), got 3"):
+        QFilter((1.0, 1.0, 1.0)).apply(update, fs)
+
+
+def test_ideal_response_has_zero_impedance_error(tt3000) -> None:
+    """Eq. 21: w_e = 0 along (X_e, F_e)."""
+    surface = CompliantSurface([1.0, 0.0, 0.0], -0.02, 3000.0, damping=50.0, mass=5.0)
+    setup, _ = matched_setup(tt3000, samples=3600, environment=surface)
+    ideal = ideal_response(setup)
+    ref = setup.task_samples
+    w = IMPEDANCE.error(ideal.position, ideal.velocity, ideal.acceleration, ideal.force,
+                        ref.position, ref.velocity)  # fmt: skip
+    assert np.abs(w).max() < 1e-9
+    assert ideal.force[:, 0].max() > 10.0  # it does touch the plane
+
+
+def test_learning_converges_to_ideal_response(tt3000, tmp_path) -> None:
+    setup, law = matched_setup(tt3000, samples=900)
+    ideal = ideal_response(setup)
+    path = tmp_path / "run.npz"
+    history = learn(setup, law, 12, path=path, history=new_history(setup, law, ideal),
+                    progress=False)  # fmt: skip
+    sup_w = history.error_norms("w")
+    assert np.all(sup_w[-1, 1:] < 1e-3 * sup_w[0, 1:])  # joints 2, 3: matched PD
+    assert sup_w[-1, 0] < 0.05 * sup_w[0, 0]
+    ideal_error = history.error_norms("ideal_error")
+    assert ideal_error[-1, 0] < 0.05 * ideal_error[0, 0]
+    # joints 2-3 start close to X_e (matched PD); the floor is the intersample error of
+    # the sampled loop: w is driven to zero at the samples t_i only
+    assert np.all(ideal_error[-1, 1:] < 5e-6)
+    loaded = History.load(path)
+    assert len(loaded) == 12 and loaded.metadata == history.metadata
+    for name in ("q", "w", "m", "force", "contact"):
+        np.testing.assert_array_equal(loaded.stacked(name), history.stacked(name))
+    for key, value in history.reference.items():
+        np.testing.assert_array_equal(loaded.reference[key], value)
+
+
+def test_norms(tt3000) -> None:
+    setup, law = matched_setup(tt3000, samples=200)
+    history = learn(setup, law, 2, progress=False)
+    w = history[1].w
+    t = history.time
+    np.testing.assert_allclose(history.error_norms("w", "sup")[1], np.abs(w).max(axis=0))
+    np.testing.assert_allclose(history.error_norms("w", "rms")[1], np.sqrt((w**2).mean(axis=0)))
+    alpha = history.error_norms("w", "alpha", alpha=2.0)[1]
+    np.testing.assert_allclose(alpha, (np.abs(w) * np.exp(-2.0 * t)[:, None]).max(axis=0))
+    assert np.all(alpha <= history.error_norms("w", "sup")[1])  # eq. 20
+
+
+def test_failing_trial_keeps_finished_ones(tt3000, tmp_path) -> None:
+    setup, law = matched_setup(tt3000, samples=200)
+    calls = []
+
+    def runner(s, m, k):
+        from ilic.simulator import run_trial
+
+        if k == 2:
+            raise DivergenceError("trial 2 diverged at t = 0.1 s (sample 24 of 200): test")
+        calls.append(k)
+        return run_trial(s, m, trial=k)
+
+    path = tmp_path / "run.npz"
+    with pytest.raises(DivergenceError):
+        learn(setup, law, 5, path=path, progress=False, trial_runner=runner)
+    saved = History.load(path)
+    assert len(saved) == 2
+    assert saved.failure.startswith("trial 2: trial 2 diverged")
+    # continue from the saved history
+    more = learn(setup, law, 1, history=saved, progress=False)
+    assert len(more) == 3
+
+
+def test_history_bad_files(tmp_path) -> None:
+    with pytest.raises(HistoryError, match="history file not found"):
+        History.load(tmp_path / "none.npz")
+    broken = tmp_path / "broken.npz"
+    broken.write_bytes(b"PK\x03\x04 not really")
+    with pytest.raises(HistoryError, match="is not a readable ilic history"):
+        History.load(broken)
+    with pytest.raises(InputError, match=r"trials must be an integer >= 1, got 0"):
+        learn(None, None, 0)  # type: ignore[arg-type]

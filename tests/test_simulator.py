@@ -1,0 +1,130 @@
+"""Trial simulator: RK4 inside a zero-order-hold sample against the exact discretisation
+(matrix exponential) of TT3000 joint 1, which is linear (eq. 58: m11 constant, v1 = m11 g);
+contact with environment inertia (eq. 27); divergence and bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+import ilic
+from ilic.environment import CompliantSurface
+from ilic.errors import DivergenceError, InputError, TrajectoryError
+from ilic.impedance import TargetImpedance
+from ilic.reference import PiecewiseQuintic, paper_reference
+from ilic.setup import FeedbackGains, Setup, TrialSettings
+from ilic.simulator import run_trial
+
+M11, G = 30.0, 9.81
+IMPEDANCE = TargetImpedance([50.0, 40.0, 40.0], [200.0, 200.0, 200.0], [800.0, 1000.0, 1000.0])
+GAINS = FeedbackGains([20000.0, 60.0, 12.0], [400.0, 12.0, 2.5])
+
+
+def make_setup(robot, environment=None, samples=600, substeps=2, **kwargs) -> Setup:
+    return Setup(
+        robot=robot, task=ilic.JointSpace(robot), impedance=IMPEDANCE, gains=GAINS,
+        joint_reference=paper_reference(244.0), settings=TrialSettings(244.0, samples, substeps),
+        environment=environment, **kwargs,
+    )  # fmt: skip
+
+
+def exact_joint1(setup: Setup, feedforward: np.ndarray, stiffness=0.0, offset=0.0, mass=0.0):
+    """Joint 1 as a sampled linear system: (m11 + m_E) z̈ = u − m11 g + k (offset − z),
+    u held over each sample, integrated exactly with the matrix exponential."""
+    dt = setup.settings.dt
+    kp, kv = setup.gains.stiffness[0, 0], setup.gains.damping[0, 0]
+    total = M11 + mass
+    a = np.array([[0.0, 1.0], [-stiffness / total, 0.0]])
+    block = np.zeros((3, 3))
+    block[:2, :2] = a
+    block[1, 2] = 1.0 / total
+    step = expm(block * dt)
+    ref = setup.joint_samples
+    state = np.array([ref.position[0, 0], ref.velocity[0, 0]])
+    out = []
+    for i in range(setup.settings.samples):
+        out.append(state.copy())
+        u = kv * (ref.velocity[i, 0] - state[1]) + kp * (ref.position[i, 0] - state[0])
+        drive = u + feedforward[i] - M11 * G + stiffness * offset
+        state = step[:2, :2] @ state + step[:2, 2] * drive
+    return np.array(out)
+
+
+def test_free_motion_matches_exact_discretisation(tt3000) -> None:
+    setup = make_setup(tt3000)
+    feedforward = np.zeros((600, 3))
+    feedforward[:, 0] = 250.0 * np.sin(np.arange(600) / 40.0)
+    record = run_trial(setup, feedforward)
+    exact = exact_joint1(setup, feedforward[:, 0])
+    # in free motion joint 1 is a double integrator under a held u: RK4 is exact
+    np.testing.assert_allclose(record.q[:, 0], exact[:, 0], atol=1e-12)
+    np.testing.assert_allclose(record.v[:, 0], exact[:, 1], atol=1e-10)
+
+
+def test_record_is_consistent(tt3000) -> None:
+    setup = make_setup(tt3000)
+    record = run_trial(setup)
+    ref = setup.joint_samples
+    u = (ref.velocity - record.v) @ GAINS.damping.T + (ref.position - record.q) @ GAINS.stiffness.T
+    np.testing.assert_allclose(record.u, u, atol=1e-9)
+    np.testing.assert_allclose(record.x, record.q)  # X = q (eq. 59)
+    np.testing.assert_allclose(record.xdd, record.a)
+    for i in (0, 100, 599):
+        expected = tt3000.forward_dynamics(record.q[i], record.v[i], record.u[i])
+        np.testing.assert_allclose(record.a[i], expected, atol=1e-9)
+    w = IMPEDANCE.error(record.x, record.xd, record.xdd, record.force,
+                        ref.position, ref.velocity)  # fmt: skip
+    np.testing.assert_allclose(record.w, w)
+
+
+def test_contact_with_environment_inertia_is_eq27(tt3000) -> None:
+    """Always in contact (plane above the arm): joint 1 with the surface's mass, eq. 27."""
+    surface = CompliantSurface([1.0, 0.0, 0.0], offset=0.05, stiffness=5000.0, mass=8.0)
+    setup = make_setup(tt3000, surface)
+    record = run_trial(setup)
+    assert record.contact.all()
+    exact = exact_joint1(setup, np.zeros(600), stiffness=5000.0, offset=0.05, mass=8.0)
+    error = np.abs(record.q[:, 0] - exact[:, 0]).max()
+    assert error < 1e-8  # [m], with 2 RK4 steps per 4.1 ms sample
+    # halving the RK4 step cuts the error by about 2⁴ = 16
+    fine = run_trial(make_setup(tt3000, surface, substeps=4))
+    assert 10.0 < error / np.abs(fine.q[:, 0] - exact[:, 0]).max() < 24.0
+    # F = −M_E Ẍ + k_E (eq. 6), Ẍ from the coupled solve, not lagged
+    spring = 5000.0 * (0.05 - record.x[:, 0])
+    np.testing.assert_allclose(record.force[:, 0], spring - 8.0 * record.xdd[:, 0], atol=1e-8)
+
+
+def test_unilateral_contact_pushes_never_pulls(tt3000) -> None:
+    surface = CompliantSurface([1.0, 0.0, 0.0], offset=-0.02, stiffness=10000.0, damping=300.0)
+    record = run_trial(make_setup(tt3000, surface, samples=3600))
+    assert record.contact.any() and not record.contact.all()
+    assert np.all(record.force[:, 0] >= 0.0)
+    assert np.all(record.force[~record.contact] == 0.0)
+    transitions = np.flatnonzero(np.diff(record.contact.astype(int)))
+    assert len(transitions) >= 2  # in and out again
+
+
+def test_divergence_names_trial_and_time(tt3000) -> None:
+    feedforward = np.zeros((600, 3))
+    feedforward[300:, 2] = 1e9
+    with pytest.raises(DivergenceError, match=r"trial 7 diverged at t = 1\.2\d+ s \(sample 30\d of 600\)"):
+        run_trial(make_setup(tt3000), feedforward, trial=7)
+
+
+def test_bad_input(tt3000) -> None:
+    with pytest.raises(InputError, match=r"feedforward must have shape \(600, 3\), got \(599, 3\)"):
+        run_trial(make_setup(tt3000), np.zeros((599, 3)))
+    with pytest.raises(InputError, match=r"sampling_rate must be > 0 Hz, got -244.0"):
+        TrialSettings(-244.0, 3600)
+    with pytest.raises(InputError, match=r"Kp must be positive definite"):
+        FeedbackGains([1.0, -1.0, 1.0], [1.0, 1.0, 1.0])
+    with pytest.raises(InputError, match=r"Kp and Kv must be 3x3 for robot 'tt3000', got 2x2"):
+        Setup(tt3000, ilic.JointSpace(tt3000), IMPEDANCE, FeedbackGains([1.0, 1.0], [1.0, 1.0]),
+              paper_reference(), TrialSettings(244.0, 600))  # fmt: skip
+    with pytest.raises(TrajectoryError, match=r"joint_reference lasts 1 s but the trial lasts 14\.75 s"):
+        short = PiecewiseQuintic.from_waypoints([[(0.0, 0.0)], [(0.0, 2.0)], [(0.0, 1.5)]], 1.0)
+        make_setup(tt3000, samples=3600).__class__(
+            tt3000, ilic.JointSpace(tt3000), IMPEDANCE, GAINS, short, TrialSettings(244.0, 3600))
+    with pytest.raises(TrajectoryError, match=r"joint2 is off by 0\.1"):
+        make_setup(tt3000, initial_position=[0.0, 2.117, 1.885])
