@@ -14,8 +14,6 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from ilic.errors import IlicError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -130,8 +128,10 @@ def _print_reproduction(summary: dict[str, Any]) -> None:
         cells = "".join(f"{v:>18.4g}" for v in row["sup_w"])
         cells += "".join(f"{v:>20.4g}" for v in row["sup_ideal_error"])
         print(f"{row['trial']:>5}{cells}{row['peak_force']:>12.4g}")
-    print("\nreduction of sup|w| from trial 0 to the last: "
-          + ", ".join(f"{a} {r:.3g}x" for a, r in zip(axes, summary["w_reduction"], strict=True)))
+    print(
+        "\nreduction of sup|w| from trial 0 to the last: "
+        + ", ".join(f"{a} {r:.3g}x" for a, r in zip(axes, summary["w_reduction"], strict=True))
+    )
     print(f"ideal peak force F_e = {summary['ideal_peak_force']:.4g} N")
     print(f"\nwrote {summary['history']}, figures and summary.json in {summary['out']}")
 
@@ -157,16 +157,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return COMMANDS[name](rest)
     except (_BadInput, IlicError) as e:
-        print(f"error: {e}".splitlines()[0] if isinstance(e, _BadInput) else f"error: {e}",
-              file=sys.stderr)
+        print("error: " + "; ".join(str(e).splitlines()), file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
-
-
-def _as_float_list(values: np.ndarray) -> list[float]:
-    return [float(v) for v in np.asarray(values).ravel()]
 
 
 if __name__ == "__main__":

@@ -96,7 +96,9 @@ def plot_convergence(history: History, path: str | os.PathLike) -> Path:
     return path
 
 
-def paper_figures(history: History, directory: str | os.PathLike, contact_axis: int = 0) -> list[Path]:
+def paper_figures(
+    history: History, directory: str | os.PathLike, contact_axis: int = 0
+) -> list[Path]:
     """The analogues of Figures 5–11 (impedance error, reference error per axis, contact
     force) and a convergence summary, as PNG files in ``directory``."""
     directory = Path(directory)
@@ -115,7 +117,8 @@ def paper_figures(history: History, directory: str | os.PathLike, contact_axis: 
             ideal_lag = history.reference["x_ref"][:, j] - history.reference["x_ideal"][:, j]
         paths.append(plot_signal_over_trials(
             history, "reference_error", j, directory / f"reference_error_{name}.png",
-            ideal=ideal_lag, title=f"Reference-trajectory error X_d − X_k of {name} (cf. Figs. 8–10)",
+            ideal=ideal_lag,
+            title=f"Reference-trajectory error X_d − X_k of {name} (cf. Figs. 8–10)",
             ylabel=f"X_d − X_k [{unit}]",
         ))  # fmt: skip
     force_ideal = history.reference.get("force_ideal")

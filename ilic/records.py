@@ -156,7 +156,9 @@ class History:
             raise HistoryError(f"{path} is not an ilic history: no metadata.json inside")
         info = json.loads(contents.pop("metadata.json").tobytes().decode())
         reference = {
-            k.removeprefix("reference/"): v for k, v in contents.items() if k.startswith("reference/")
+            k.removeprefix("reference/"): v
+            for k, v in contents.items()
+            if k.startswith("reference/")
         }
         history = cls(info["metadata"], reference)
         history.failure = info.get("failure")

@@ -204,7 +204,9 @@ def _locked_joint_ids(
         joint_id = int(model.getJointId(joint))
         if model.joints[joint_id].nq != 1:
             raise InputError(f"joint {joint!r} of robot {robot!r} has nq != 1 and cannot be locked")
-        q_locked[model.joints[joint_id].idx_q] = float(check.finite_array(value, f"locked_joints[{joint!r}]"))
+        q_locked[model.joints[joint_id].idx_q] = float(
+            check.finite_array(value, f"locked_joints[{joint!r}]")
+        )
         ids.append(joint_id)
     return ids, q_locked
 

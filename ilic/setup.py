@@ -124,14 +124,19 @@ class Setup:
                 f"{self.task.label} has {m} axes"
             )
         if self.gains.dim != n:
-            raise InputError(f"Kp and Kv must be {n}x{n} for robot {self.robot.name!r}, "
-                             f"got {self.gains.dim}x{self.gains.dim}")
+            raise InputError(
+                f"Kp and Kv must be {n}x{n} for robot {self.robot.name!r}, "
+                f"got {self.gains.dim}x{self.gains.dim}"
+            )
         if self.joint_reference.dim != n:
-            raise InputError(f"joint_reference has {self.joint_reference.dim} coordinates, "
-                             f"robot {self.robot.name!r} has {n} joints")
+            raise InputError(
+                f"joint_reference has {self.joint_reference.dim} coordinates, "
+                f"robot {self.robot.name!r} has {n} joints"
+            )
         if self.task_reference is not None and self.task_reference.dim != m:
-            raise InputError(f"task_reference has {self.task_reference.dim} coordinates, "
-                             f"the task space has {m}")
+            raise InputError(
+                f"task_reference has {self.task_reference.dim} coordinates, the task space has {m}"
+            )
         env = self.environment if self.environment is not None else FreeSpace(m)
         if env.dim != m:
             raise InputError(f"environment has dimension {env.dim}, the task space has {m}")

@@ -19,37 +19,45 @@ from ilic import _validation as check
 from ilic.errors import DivergenceError
 from ilic.records import TrialRecord
 from ilic.setup import Setup
+from ilic.task_space import JointSpace
 
 
 class _ArmInContact:
     """The closed-loop arm + environment right-hand side, evaluated without re-validation."""
 
     def __init__(self, setup: Setup) -> None:
-        self.setup = setup
         self.model = setup.robot.model
         self.data = self.model.createData()
         self.task = setup.task
         self.environment = setup.environment
-        self.axes = list(setup.task.axes)
+        self.rows = list(setup.task.axes)
+        # X = q on all joints: J = I and J̇q̇ = 0, no kinematics call needed
+        self.identity = isinstance(setup.task, JointSpace) and self.rows == list(
+            range(setup.robot.nv)
+        )
+        self.eye = np.eye(setup.robot.nv)
+        self.zeros = np.zeros(setup.robot.nv)
 
     def kinematics(self, q: np.ndarray, v: np.ndarray):
-        x, jac, jdv = self.task._full(q, v)  # noqa: SLF001 - trusted, already validated
-        jac = jac[self.axes]
-        return x[self.axes], jac, jdv[self.axes]
+        """X, J, J̇q̇ (selected axes)."""
+        if self.identity:
+            return q, self.eye, self.zeros
+        x, jac, jdv = self.task._full(q, v)  # trusted: already validated
+        return x[self.rows], jac[self.rows], jdv[self.rows]
 
     def acceleration(
         self, q: np.ndarray, v: np.ndarray, torque: np.ndarray, time: float
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
         """q̈ and (X, Ẋ, Ẍ, F, contact) at one state under joint torque ``torque``."""
         x, jac, jdv = self.kinematics(q, v)
-        xd = jac @ v
+        xd = v if self.identity else jac @ v
         env = self.environment
         stiffness_force = env.force(x, xd, time)
         env_inertia = env.inertia(x, time)
-        drive = torque + jac.T @ stiffness_force
+        drive = torque + (stiffness_force if self.identity else jac.T @ stiffness_force)
         if env_inertia is None:
             qdd = pin.aba(self.model, self.data, q, v, drive)
-            xdd = jac @ qdd + jdv
+            xdd = qdd if self.identity else jac @ qdd + jdv
             force = stiffness_force
         else:
             mass = pin.crba(self.model, self.data, q)
@@ -61,6 +69,14 @@ class _ArmInContact:
             force = stiffness_force - env_inertia @ xdd
         contact = bool(np.any(stiffness_force != 0)) or env_inertia is not None
         return qdd, x, xd, xdd, force, contact
+
+    def stage(self, q: np.ndarray, v: np.ndarray, torque: np.ndarray, time: float) -> np.ndarray:
+        """q̈ only (an RK4 stage)."""
+        if self.identity:
+            env = self.environment
+            if env.inertia(q, time) is None:
+                return pin.aba(self.model, self.data, q, v, torque + env.force(q, v, time))
+        return self.acceleration(q, v, torque, time)[0]
 
 
 def run_trial(
@@ -118,13 +134,13 @@ def run_trial(
         for step in range(settings.substeps):
             ts = t + step * h
             if step:
-                a1 = arm.acceleration(q, v, torque, ts)[0]
+                a1 = arm.stage(q, v, torque, ts)
             q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
-            a2 = arm.acceleration(q2, v2, torque, ts + 0.5 * h)[0]
+            a2 = arm.stage(q2, v2, torque, ts + 0.5 * h)
             q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
-            a3 = arm.acceleration(q3, v3, torque, ts + 0.5 * h)[0]
+            a3 = arm.stage(q3, v3, torque, ts + 0.5 * h)
             q4, v4 = q + h * v3, v + h * a3
-            a4 = arm.acceleration(q4, v4, torque, ts + h)[0]
+            a4 = arm.stage(q4, v4, torque, ts + h)
             q = q + h / 6.0 * (v + 2 * v2 + 2 * v3 + v4)
             v = v + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
@@ -145,6 +161,4 @@ def run_trial(
         ref.position, ref.velocity, ref.acceleration,
         form=setup.error_form, desired_force=setup.desired_force,
     )  # fmt: skip
-    return TrialRecord(
-        time=time, m=m_k, w=w, w_measured=w, contact=contact, **out, **task_out
-    )
+    return TrialRecord(time=time, m=m_k, w=w, w_measured=w, contact=contact, **out, **task_out)

@@ -22,7 +22,7 @@ def test_error_forms() -> None:
     rng = np.random.default_rng(13)
     x, xd, xdd, f, r, rd, rdd, fd = rng.normal(size=(8, 10, 3))
     w13 = PAPER.error(x, xd, xdd, f, r, rd, rdd)
-    expected = (-xdd * [50, 40, 40] + (rd - xd) * 200 + (r - x) * [800, 1000, 1000] + f)
+    expected = -xdd * [50, 40, 40] + (rd - xd) * 200 + (r - x) * [800, 1000, 1000] + f
     np.testing.assert_allclose(w13, expected)
     w44 = PAPER.error(x, xd, xdd, f, r, rd, rdd, form="eq44", desired_force=fd)
     np.testing.assert_allclose(w44, (rdd - xdd) * [50, 40, 40] + (rd - xd) * 200

@@ -38,7 +38,9 @@ def test_tt3000_equals_eq58(tt3000: ilic.RobotModel) -> None:
     for _ in range(200):
         q = rng.uniform(tt3000.lower_limits, tt3000.upper_limits)
         v = rng.normal(scale=2.0, size=3)
-        np.testing.assert_allclose(tt3000.mass_matrix(q), eq58_mass_matrix(q), rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(
+            tt3000.mass_matrix(q), eq58_mass_matrix(q), rtol=1e-9, atol=1e-12
+        )
         np.testing.assert_allclose(
             tt3000.nonlinear_effects(q, v), eq58_nonlinear_effects(q, v), rtol=1e-9, atol=1e-9
         )
@@ -86,7 +88,9 @@ def test_armature_adds_rotor_inertia() -> None:
 
 
 def test_unknown_robot_lists_known_names() -> None:
-    with pytest.raises(RobotNotFoundError, match=r"unknown robot 'robby'.*known robots: tt3000, .*panda"):
+    with pytest.raises(
+        RobotNotFoundError, match=r"unknown robot 'robby'.*known robots: tt3000, .*panda"
+    ):
         ilic.load_robot("robby")
 
 
@@ -96,7 +100,10 @@ def test_missing_file() -> None:
 
 
 def test_unknown_locked_joint_lists_joints() -> None:
-    with pytest.raises(JointNotFoundError, match=r"robot 'panda' has no joint 'finger' to lock; joints: panda_joint1"):
+    with pytest.raises(
+        JointNotFoundError,
+        match=r"robot 'panda' has no joint 'finger' to lock; joints: panda_joint1",
+    ):
         ilic.load_robot("panda", locked_joints=["finger"])
 
 

@@ -108,7 +108,9 @@ def test_unilateral_contact_pushes_never_pulls(tt3000) -> None:
 def test_divergence_names_trial_and_time(tt3000) -> None:
     feedforward = np.zeros((600, 3))
     feedforward[300:, 2] = 1e9
-    with pytest.raises(DivergenceError, match=r"trial 7 diverged at t = 1\.2\d+ s \(sample 30\d of 600\)"):
+    with pytest.raises(
+        DivergenceError, match=r"trial 7 diverged at t = 1\.2\d+ s \(sample 30\d of 600\)"
+    ):
         run_trial(make_setup(tt3000), feedforward, trial=7)
 
 
@@ -122,9 +124,12 @@ def test_bad_input(tt3000) -> None:
     with pytest.raises(InputError, match=r"Kp and Kv must be 3x3 for robot 'tt3000', got 2x2"):
         Setup(tt3000, ilic.JointSpace(tt3000), IMPEDANCE, FeedbackGains([1.0, 1.0], [1.0, 1.0]),
               paper_reference(), TrialSettings(244.0, 600))  # fmt: skip
-    with pytest.raises(TrajectoryError, match=r"joint_reference lasts 1 s but the trial lasts 14\.75 s"):
+    with pytest.raises(
+        TrajectoryError, match=r"joint_reference lasts 1 s but the trial lasts 14\.75 s"
+    ):
         short = PiecewiseQuintic.from_waypoints([[(0.0, 0.0)], [(0.0, 2.0)], [(0.0, 1.5)]], 1.0)
         make_setup(tt3000, samples=3600).__class__(
-            tt3000, ilic.JointSpace(tt3000), IMPEDANCE, GAINS, short, TrialSettings(244.0, 3600))
+            tt3000, ilic.JointSpace(tt3000), IMPEDANCE, GAINS, short, TrialSettings(244.0, 3600)
+        )
     with pytest.raises(TrajectoryError, match=r"joint2 is off by 0\.1"):
         make_setup(tt3000, initial_position=[0.0, 2.117, 1.885])

@@ -63,7 +63,9 @@ def test_jacobian_dot_times_v_matches_curve_derivative(
             d_jv = (task.jacobian(q + eps * v) @ v - task.jacobian(q - eps * v) @ v) / (2 * eps)
             np.testing.assert_allclose(jdv, d_jv, atol=1e-6)
             h = 1e-4
-            d2_h = (task.position(q + h * v) - 2 * task.position(q) + task.position(q - h * v)) / h**2
+            d2_h = (
+                task.position(q + h * v) - 2 * task.position(q) + task.position(q - h * v)
+            ) / h**2
             np.testing.assert_allclose(jdv, d2_h, atol=2e-5)
 
 
@@ -114,7 +116,9 @@ def test_make_task_space(panda: ilic.RobotModel) -> None:
 
 
 def test_bad_input(panda: ilic.RobotModel) -> None:
-    with pytest.raises(FrameNotFoundError, match=r"robot 'panda' has no frame 'hand'; frames: universe"):
+    with pytest.raises(
+        FrameNotFoundError, match=r"robot 'panda' has no frame 'hand'; frames: universe"
+    ):
         ilic.FramePosition(panda, "hand")
     with pytest.raises(InputError, match=r"unknown axis 'w'; axes: x, y, z"):
         ilic.FramePosition(panda, "panda_hand", axes=["w"])

@@ -60,7 +60,8 @@ def summarise(experiment: Experiment, history, ideal) -> dict[str, Any]:
         "w_reduction": (sup_w[0] / sup_w[-1]).tolist(),
         "ideal_error_reduction": (sup_ideal[0] / sup_ideal[-1]).tolist(),
         "max_growth_after_first": (sup_w[2:] / sup_w[1:-1]).max(axis=0).tolist()
-        if len(history) > 2 else None,
+        if len(history) > 2
+        else None,
         "ideal_peak_force": float(np.abs(ideal.force).max()),
         "eq17_designed": {"max_p": designed.max, "at_time": float(designed.time[designed.worst])},
         "paper_gains": {
@@ -69,7 +70,8 @@ def summarise(experiment: Experiment, history, ideal) -> dict[str, Any]:
             "verdict": (
                 f"eq. 17 norm max p = {paper.max:.4g} (needs < 1): the paper's "
                 "L = diag(2, 2, 60) is in controller units and fails on the SI model"
-                if not paper.holds else f"eq. 17 holds, max p = {paper.max:.4g}"
+                if not paper.holds
+                else f"eq. 17 holds, max p = {paper.max:.4g}"
             ),
         },
         "failure": history.failure,

@@ -11,7 +11,7 @@ used here are designed for the SI model:
   loop itself has the target's dynamics and the m → w map is nearly the constant
   −M_m M⁻¹; L = ½ M̄ M_m⁻¹ then gives eq. 17's p ≈ ½ and a near-geometric decay.
 - joint 1 (carries gravity, m11 g ≈ 294 N): a matched PD gain would be
-  K_m m11/M_m = 480 N/m and sag 0.6 m in trial 0, so K_p is stiff (sag ≈ 2.5 cm)
+  K_m m11/M_m = 480 N/m and sag 0.6 m in trial 0, so K_p is stiff (sag ≈ 1.5 cm)
   with heavy damping, and the learning update is Q-filtered (design note 2: between
   √(K_m/M_m) and √(K_p/M) the m → w map changes sign).
 """
@@ -34,21 +34,23 @@ from ilic.task_space import JointSpace
 SAMPLING_RATE = 244.0  # f_s [Hz] (Section 5.2)
 SAMPLES = 3600  # T = 3600 / f_s
 #: eq. 60, M_m [N s²/m, N m s²/rad], C_m [N s/m, N m s/rad], K_m [N/m, N m/rad]
-PAPER_IMPEDANCE = TargetImpedance([50.0, 40.0, 40.0], [200.0, 200.0, 200.0], [800.0, 1000.0, 1000.0])
+PAPER_IMPEDANCE = TargetImpedance(
+    [50.0, 40.0, 40.0], [200.0, 200.0, 200.0], [800.0, 1000.0, 1000.0]
+)
 #: eq. 63, in the paper's controller units
 PAPER_KP = np.diag([10.0, 10.0, 250.0])
 PAPER_KV = np.diag([12.0, 12.0, 100.0])
 PAPER_L = np.diag([2.0, 2.0, 60.0])
 
 #: Contact plane along joint 1 (assumed): z1 = PLANE_Z1, stiffness, damping.
-PLANE_Z1 = -0.03  # [m]
+PLANE_Z1 = -0.02  # [m]
 PLANE_STIFFNESS = 3000.0  # [N/m]
 PLANE_DAMPING = 0.0  # [N s/m]
 
-JOINT1_KP = 12000.0  # [N/m]
-JOINT1_KV = 5000.0  # [N s/m]
-JOINT1_L = 10.0  # [m/s²]... [N per unit of w]
-JOINT1_Q_CUTOFF = 1.0  # [Hz]
+JOINT1_KP = 20000.0  # [N/m]
+JOINT1_KV = 3000.0  # [N s/m]
+JOINT1_L = 10.0  # [-]: N of feedforward per N of impedance error
+JOINT1_Q_CUTOFF = 0.6  # [Hz]
 MIDPOINT = np.array([-0.0225, 2.317, 1.635])  # mid-trajectory configuration for M̄
 
 

@@ -1,0 +1,62 @@
+"""Time of one TT3000 trial (3600 samples) and of one learning update, against the
+floor: Pinocchio's ABA alone for the same number of forward-dynamics evaluations,
+measured in the same run. Prints one JSON line per case.
+
+    python benchmarks/trial_tt3000.py
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+
+import numpy as np
+import pinocchio as pin
+
+from ilic.experiments import tt3000_paper
+from ilic.simulator import run_trial
+
+
+def best_of(repeats: int, function) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def main() -> None:
+    experiment = tt3000_paper()
+    setup, law = experiment.setup, experiment.law
+    settings = setup.settings
+    record = run_trial(setup)
+    trial = best_of(3, lambda: run_trial(setup))
+    # RK4: 4 evaluations per substep, plus one at each sample for the record
+    evaluations = settings.samples * (4 * settings.substeps + 1)
+    model = setup.robot.model
+    data = model.createData()
+    q, v, tau = record.q[100], record.v[100], record.u[100]
+
+    def floor_loop() -> None:
+        for _ in range(evaluations):
+            pin.aba(model, data, q, v, tau)
+
+    floor = best_of(3, floor_loop)
+    update = best_of(5, lambda: law.update(record, settings.sampling_rate))
+    machine = f"{platform.machine()} {platform.python_version()}"
+    print(json.dumps({
+        "case": "tt3000_trial", "samples": settings.samples, "substeps": settings.substeps,
+        "dynamics_evaluations": evaluations, "trial_s": round(trial, 4),
+        "pinocchio_floor_s": round(floor, 4), "ratio": round(trial / floor, 2), "machine": machine,
+    }))  # fmt: skip
+    print(json.dumps({
+        "case": "tt3000_learning_update", "samples": settings.samples,
+        "update_s": round(update, 5), "ratio_to_trial": round(update / trial, 4),
+    }))  # fmt: skip
+
+
+if __name__ == "__main__":
+    np.set_printoptions(precision=4)
+    main()

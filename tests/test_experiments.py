@@ -1,0 +1,76 @@
+"""The TT3000 reproduction of Section 5, end to end (25 noise-free trials)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from ilic.experiments import tt3000_paper
+from ilic.experiments.reproduction import run_reproduction
+from ilic.records import History
+
+
+@pytest.fixture(scope="module")
+def reproduction(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tt3000")
+    summary = run_reproduction(tt3000_paper(), 25, out, progress=False)
+    return summary, History.load(out / "history.npz"), out
+
+
+def test_outputs_written(reproduction) -> None:
+    summary, history, out = reproduction
+    assert len(history) == 25 and history.failure is None
+    assert json.loads((out / "summary.json").read_text())["trials"][24]["trial"] == 24
+    for name in (
+        "convergence",
+        "contact_force",
+        "impedance_error_joint1",
+        "reference_error_joint3",
+    ):
+        assert (out / f"{name}.png").stat().st_size > 10_000
+
+
+def test_paper_gains_fail_eq17_on_si_model(reproduction) -> None:
+    """Design note 1: eq. 63's L = diag(2, 2, 60) is in controller units."""
+    summary, _, _ = reproduction
+    assert summary["paper_gains"]["max_p"] > 1e3
+    assert summary["eq17_designed"]["max_p"] < 1e3  # and far smaller for ours
+
+
+def test_impedance_error_falls(reproduction) -> None:
+    _, history, _ = reproduction
+    sup_w = history.error_norms("w")
+    reduction = sup_w[0] / sup_w[-1]
+    assert reduction[0] > 50.0  # joint 1, the contact axis
+    assert np.all(reduction[1:] > 1000.0)
+    growth = sup_w[2:] / sup_w[1:-1]
+    assert np.all(growth[:, 1:] <= 1.0)  # joints 2-3 fall every trial
+
+
+def test_contact_force_converges_to_ideal(reproduction) -> None:
+    _, history, _ = reproduction
+    ideal = history.reference["force_ideal"][:, 0]
+    last = history[24]
+    assert 10.0 < ideal.max() < 100.0  # tens of newtons
+    # within 10 % of the peak (1.4 N): the 0.5 mm residual X_e − X_k times 3000 N/m
+    assert np.abs(last.force[:, 0] - ideal).max() < 0.1 * ideal.max()
+    # in and out of contact in every trial
+    for record in history.trials:
+        if record.contact.any():
+            assert not record.contact[0] and not record.contact[-1]
+    assert history[0].contact.any()
+
+
+def test_reference_error_settles_as_remark4(reproduction) -> None:
+    """Eq. 42: in contact X_d − X_k → X_d − X_e ≠ 0 on joint 1; on joints 2-3 → X_d − X_e."""
+    _, history, _ = reproduction
+    x_ref, x_ideal = history.reference["x_ref"], history.reference["x_ideal"]
+    last = history[24]
+    lag = x_ref - x_ideal
+    contact = history.reference["force_ideal"][:, 0] > 0
+    offset = x_ref[contact, 0] - last.x[contact, 0]
+    assert np.abs(offset).max() > 0.01  # [m] a real offset, F_e/K_m
+    np.testing.assert_allclose(offset, lag[contact, 0], atol=1e-3)
+    np.testing.assert_allclose(x_ref[:, 1:] - last.x[:, 1:], lag[:, 1:], atol=1e-5)
