@@ -25,8 +25,17 @@ BUNDLED_ROBOTS: dict[str, str] = {"tt3000": "tt3000/tt3000.urdf"}
 
 
 def bundled_urdf(name: str) -> Path:
-    """Path of a URDF shipped with ilic (see :data:`BUNDLED_ROBOTS`)."""
-    return Path(str(resources.files("ilic.robots").joinpath(BUNDLED_ROBOTS[name])))
+    """Path of a URDF shipped with ilic (see :data:`BUNDLED_ROBOTS`).
+
+    Installed, the top-level ``robots/`` folder is the package ``ilic.robots``; in a
+    source checkout imported in place (``python -m pytest`` at the root) it is beside
+    the ``ilic/`` folder.
+    """
+    try:
+        folder = Path(str(resources.files("ilic.robots")))
+    except ModuleNotFoundError:
+        folder = Path(__file__).resolve().parent.parent / "robots"
+    return folder / BUNDLED_ROBOTS[name]
 
 
 def example_robot_names() -> list[str]:
