@@ -33,10 +33,7 @@ def matched_setup(robot, samples=900, environment=None) -> tuple[Setup, Learning
 
 def test_update_is_eq16(tt3000) -> None:
     setup, law = matched_setup(tt3000, samples=200)
-    record = ilic.run_trial(setup) if hasattr(ilic, "run_trial") else None
-    from ilic.simulator import run_trial
-
-    record = run_trial(setup)
+    record = ilic.run_trial(setup)
     plain = LearningLaw(law.gain)
     np.testing.assert_allclose(plain.update(record, 244.0), record.m + record.w @ law.gain.T)
     by_function = LearningLaw(lambda q: law.gain * (1.0 + q[2]))
@@ -112,12 +109,10 @@ def test_failing_trial_keeps_finished_ones(tt3000, tmp_path) -> None:
     calls = []
 
     def runner(s, m, k):
-        from ilic.simulator import run_trial
-
         if k == 2:
             raise DivergenceError("trial 2 diverged at t = 0.1 s (sample 24 of 200): test")
         calls.append(k)
-        return run_trial(s, m, trial=k)
+        return ilic.run_trial(s, m, trial=k)
 
     path = tmp_path / "run.npz"
     with pytest.raises(DivergenceError):
