@@ -5,7 +5,6 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -220,7 +219,3 @@ def _progress(total: int, enabled: bool):
     from tqdm import tqdm
 
     return tqdm(total=total, unit="trial", desc="learning", leave=True)
-
-
-def history_path(directory: str | os.PathLike, name: str = "history.npz") -> Path:
-    return Path(directory) / name

@@ -6,7 +6,7 @@ import json
 import os
 import tempfile
 import zipfile
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -164,10 +164,11 @@ class History:
         history.failure = info.get("failure")
         count = int(info["trials"])
         if count:
+            missing = [n for n in TRIAL_ARRAYS if f"trials/{n}" not in contents]
+            if missing:
+                raise HistoryError(f"{path} is truncated: no trial arrays {', '.join(missing)}")
             stacks = {name: contents[f"trials/{name}"] for name in TRIAL_ARRAYS}
-            names = [f.name for f in fields(TrialRecord)]
             for k in range(count):
                 values = {name: stacks[name][k] for name in TRIAL_ARRAYS}
                 history.append(TrialRecord(time=reference["time"], **values))
-            assert len(names) == len(TRIAL_ARRAYS) + 1
         return history
