@@ -84,6 +84,7 @@ def plot_convergence(history: History, path: str | os.PathLike) -> Path:
         values = history.error_norms(quantity, "sup")
         for j in range(values.shape[1]):
             name, unit = _axis_label(history, j)
+            unit = _force_unit(unit) if quantity == "w" else unit
             ax.semilogy(trials, values[:, j], marker="o", ms=3, label=f"{name} [{unit}]")
         ax.set_xlabel("trial k")
         ax.set_title(title)

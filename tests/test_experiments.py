@@ -36,7 +36,9 @@ def test_paper_gains_fail_eq17_on_si_model(reproduction) -> None:
     """Design note 1: eq. 63's L = diag(2, 2, 60) is in controller units."""
     summary, _, _ = reproduction
     assert summary["paper_gains"]["max_p"] > 1e3
-    assert summary["eq17_designed"]["max_p"] < 1e3  # and far smaller for ours
+    # ours: joint 1's unfiltered eq. 17 is |1 − L M_m/m11| = |1 − 4·50/30| (the Q-filter,
+    # which eq. 17 does not cover, is what converges it); joints 2-3 are at ½
+    assert summary["eq17_designed"]["max_p"] == pytest.approx(abs(1 - 4.0 * 50.0 / 30.0))
 
 
 def test_impedance_error_falls(reproduction) -> None:
@@ -46,7 +48,8 @@ def test_impedance_error_falls(reproduction) -> None:
     assert reduction[0] > 50.0  # joint 1, the contact axis
     assert np.all(reduction[1:] > 1000.0)
     growth = sup_w[2:] / sup_w[1:-1]
-    assert np.all(growth[:, 1:] <= 1.0)  # joints 2-3 fall every trial
+    assert np.all(growth <= 1.05)  # no trial-to-trial growth above 5 % after the first
+    assert np.all(growth[:, 1:] <= 0.55)  # joints 2-3 halve every trial
 
 
 def test_contact_force_converges_to_ideal(reproduction) -> None:

@@ -11,9 +11,16 @@ used here are designed for the SI model:
   loop itself has the target's dynamics and the m → w map is nearly the constant
   −M_m M⁻¹; L = ½ M̄ M_m⁻¹ then gives eq. 17's p ≈ ½ and a near-geometric decay.
 - joint 1 (carries gravity, m11 g ≈ 294 N): a matched PD gain would be
-  K_m m11/M_m = 480 N/m and sag 0.6 m in trial 0, so K_p is stiff (sag ≈ 1.5 cm)
-  with heavy damping, and the learning update is Q-filtered (design note 2: between
-  √(K_m/M_m) and √(K_p/M) the m → w map changes sign).
+  K_m m11/M_m = 480 N/m and sag 0.6 m in trial 0, so K_p is stiff (sag 1.8 cm, above
+  the plane) with K_v = K_p C_m/K_m. Then H(s), the m → w map, spans K_m/K_p ≈ 0.05
+  at DC to M_m/M ≈ 1.7 at high frequency and changes sign between √(K_m/M_m) and
+  √(K_p/M) (design note 2), so no constant L converges fast and monotonically: the
+  update is Q-filtered (order-8 zero-phase Butterworth at 0.75 Hz) with L = 4. Eq. 17
+  alone then reads |1 − L M_m/M| = 5.7 on joint 1 — it does not cover the Q-filter;
+  the choice K_v = K_p C_m/K_m makes H flat at DC, so the first sample (the gravity
+  step, w(0) = −M_m/M (m(0) − m11 g)) learns at the interior's rate. What is left
+  unlearned is the part of the contact-onset kink above the Q passband: X_e − X_k
+  stalls near 0.5 mm on joint 1.
 """
 
 from __future__ import annotations
@@ -47,10 +54,11 @@ PLANE_Z1 = -0.02  # [m]
 PLANE_STIFFNESS = 3000.0  # [N/m]
 PLANE_DAMPING = 0.0  # [N s/m]
 
-JOINT1_KP = 20000.0  # [N/m]
-JOINT1_KV = 3000.0  # [N s/m]
-JOINT1_L = 10.0  # [-]: N of feedforward per N of impedance error
-JOINT1_Q_CUTOFF = 0.6  # [Hz]
+JOINT1_KP = 16000.0  # [N/m] (trial-0 gravity sag 294 N / K_p = 1.8 cm, above the plane)
+JOINT1_KV = 4000.0  # [N s/m] = K_p C_m / K_m: H(s) = m → w map flat at DC
+JOINT1_L = 4.0  # [-]: N of feedforward per N of impedance error
+JOINT1_Q_CUTOFF = 0.75  # [Hz]
+JOINT1_Q_ORDER = 8  # Butterworth order (run forwards and backwards)
 MIDPOINT = np.array([-0.0225, 2.317, 1.635])  # mid-trajectory configuration for M̄
 
 
@@ -80,7 +88,7 @@ def designed_gains(robot: RobotModel) -> tuple[FeedbackGains, LearningLaw]:
     kp[1:, 1:] = ratio_k * mass[1:, 1:]
     kv[1:, 1:] = ratio_c * mass[1:, 1:]
     gain[1:, 1:] = 0.5 * mass[1:, 1:] / PAPER_IMPEDANCE.inertia[1, 1]
-    law = LearningLaw(gain, QFilter((JOINT1_Q_CUTOFF, None, None)))
+    law = LearningLaw(gain, QFilter((JOINT1_Q_CUTOFF, None, None), order=JOINT1_Q_ORDER))
     return FeedbackGains(kp, kv), law
 
 
