@@ -14,6 +14,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ilic.errors import IlicError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -136,9 +138,216 @@ def _print_reproduction(summary: dict[str, Any]) -> None:
     print(f"\nwrote {summary['history']}, figures and summary.json in {summary['out']}")
 
 
+# -- check-gains / design-gains ----------------------------------------------------
+def _gain_parser(prog: str, description: str) -> _Parser:
+    parser = _Parser(prog=prog, description=description)
+    parser.add_argument("--robot", default="tt3000", help="tt3000, e-r-d name, or URDF path")
+    parser.add_argument("--lock", default="", help="comma-separated joints to lock")
+    parser.add_argument("--task", default="joint", help="joint | frame:NAME[:position|pose][@axes]")
+    parser.add_argument("--Mm", help="target inertia M_m (eq. 9)")
+    parser.add_argument("--Cm", help="target damping C_m")
+    parser.add_argument("--Km", help="target stiffness K_m")
+    parser.add_argument("--Kp", help="PD stiffness K_p (eq. 7); needed for the monotonic check")
+    parser.add_argument("--Kv", help="PD damping K_v (eq. 7)")
+    parser.add_argument("--trajectory", default="paper", help="paper | FILE.npz | FILE.csv")
+    parser.add_argument("--environment", default="none",
+                        help="none | plane:AXIS:OFFSET:STIFFNESS[:DAMPING[:MASS]]")  # fmt: skip
+    parser.add_argument("--fs", type=float, default=244.0, help="sampling rate f_s [Hz]")
+    parser.add_argument(
+        "--paper", action="store_true", help="the paper's Section 5 setup with its gains (eq. 63)"
+    )
+    parser.add_argument("--json", action="store_true", help="print JSON")
+    return parser
+
+
+def _gain_setup(args: argparse.Namespace):
+    """Setup from the command line (``--paper``: the TT3000 experiment with eq. 63 gains)."""
+    from ilic.experiments.tt3000 import PAPER_KP, PAPER_KV, PAPER_L, tt3000_paper
+    from ilic.gain_check import load_trajectory, parse_environment, parse_matrix
+    from ilic.impedance import TargetImpedance
+    from ilic.reference import paper_reference
+    from ilic.robot import load_robot
+    from ilic.setup import FeedbackGains, Setup, TrialSettings
+    from ilic.task_space import make_task_space
+
+    if args.paper:
+        experiment = tt3000_paper()
+        setup = Setup(**{**vars_of(experiment.setup), "gains": FeedbackGains(PAPER_KP, PAPER_KV)})
+        return setup, PAPER_L
+    robot = load_robot(args.robot, locked_joints=[j for j in args.lock.split(",") if j])
+    task = make_task_space(robot, args.task)
+    for name in ("Mm", "Cm", "Km"):
+        if getattr(args, name) is None:
+            raise _BadInput(f"--{name} is required (or use --paper)")
+    m = task.dim
+    impedance = TargetImpedance(parse_matrix(args.Mm, m, "--Mm"), parse_matrix(args.Cm, m, "--Cm"),
+                                parse_matrix(args.Km, m, "--Km"))  # fmt: skip
+    if args.trajectory == "paper":
+        if robot.nv != 3:
+            raise _BadInput(f"--trajectory paper is the TT3000's eq. 61; robot {robot.name!r} "
+                            f"has {robot.nv} joints: give a trajectory file")  # fmt: skip
+        reference = paper_reference(args.fs)
+    else:
+        reference = load_trajectory(args.trajectory, robot.joint_names)
+    samples = int(np.floor(reference.duration * args.fs + 1e-9)) + 1
+    n = robot.nv
+    if (args.Kp is None) != (args.Kv is None):
+        raise _BadInput("give both --Kp and --Kv, or neither")
+    kp = parse_matrix(args.Kp, n, "--Kp") if args.Kp else np.eye(n)
+    kv = parse_matrix(args.Kv, n, "--Kv") if args.Kv else np.eye(n)
+    environment = parse_environment(args.environment, task)
+    settings = TrialSettings(args.fs, samples)
+    setup = Setup(robot, task, impedance, FeedbackGains(kp, kv), reference, settings, environment)
+    return setup, None
+
+
+def vars_of(setup) -> dict[str, Any]:
+    """A frozen dataclass's fields as keyword arguments."""
+    from dataclasses import fields
+
+    return {f.name: getattr(setup, f.name) for f in fields(setup)}
+
+
+def check_gains(argv: Sequence[str]) -> int:
+    """``ilic check-gains``: eq. 17 along the trajectory and monotonic convergence."""
+    parser = _gain_parser("ilic check-gains", check_gains.__doc__ or "")
+    parser.add_argument("--L", help="learning gain L (n×m)")
+    parser.add_argument("--q-cutoff", default=None, help="Q-filter cutoff [Hz], or one per joint")
+    parser.add_argument("--q-order", type=int, default=4, help="Q-filter order")
+    args = parser.parse_args(argv)
+    from ilic.gain_check import check_gains as run_check
+    from ilic.learning import LearningLaw, QFilter
+
+    setup, paper_gain = _gain_setup(args)
+    if paper_gain is not None:
+        gain = paper_gain
+    elif args.L is None:
+        raise _BadInput("--L is required (or use --paper)")
+    else:
+        gain = _parse_gain(args.L, setup.robot.nv, setup.task.dim)
+    q_filter = None
+    if args.q_cutoff:
+        cutoffs = tuple(None if c in ("none", "-") else float(c) for c in args.q_cutoff.split(","))
+        q_filter = QFilter(cutoffs if len(cutoffs) > 1 else cutoffs[0], order=args.q_order)
+    law = LearningLaw(gain, q_filter)
+    monotonic = args.paper or args.Kp is not None
+    result = run_check(setup, law, monotonic=monotonic)
+    summary = result.summary(setup)
+    summary["robot"], summary["task"] = setup.robot.name, setup.task.label
+    if args.paper:
+        summary["paper_note"] = (
+            "the paper's gains of eq. 63 are in controller units (D/A counts, encoder pulses), "
+            "not SI: on the SI model L = diag(2, 2, 60) is far too large (joint 3 would need an "
+            "inertia above 1200 kg m² for eq. 17 to hold)"
+        )
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        _print_check(summary)
+    return EXIT_OK if result.holds else EXIT_FAILED
+
+
+def _parse_gain(text: str, n: int, m: int) -> np.ndarray:
+    from ilic.gain_check import parse_matrix
+
+    if n == m or ";" not in text and len(text.split(",")) in (1, min(n, m)):
+        return parse_matrix(text, n, "--L") if n == m else _rectangular(text, n, m)
+    return _rectangular(text, n, m)
+
+
+def _rectangular(text: str, n: int, m: int) -> np.ndarray:
+    try:
+        rows = [[float(v) for v in row.split(",")] for row in text.split(";") if row]
+    except ValueError:
+        raise _BadInput(f"--L: cannot read {text!r} as numbers") from None
+    array = np.array(rows) if rows and all(len(r) == len(rows[0]) for r in rows) else None
+    if array is None or array.shape != (n, m):
+        raise _BadInput(f"--L: expected a {n}x{m} matrix (rows separated by ';'), got {text!r}")
+    return array
+
+
+def _print_check(summary: dict[str, Any]) -> None:
+    eq17 = summary["eq17"]
+    print(f"robot {summary['robot']}, task {summary['task']}")
+    print(f"\n{'check':<28}{'value':>12}  {'where':<40}{'verdict':>8}")
+    where = f"t = {eq17['at_time']:.3f} s, {'contact' if eq17['in_contact'] else 'free'}"
+    print(f"{'eq. 17 max p':<28}{eq17['max_p']:>12.4g}  {where:<40}"
+          f"{'holds' if eq17['holds'] else 'FAILS':>8}")  # fmt: skip
+    mono = summary["monotonic"]
+    if mono is None:
+        print(f"{'monotonic convergence':<28}{'-':>12}  skipped: needs --Kp and --Kv")
+    else:
+        where = f"t = {mono['at_time']:.3f} s, f = {mono['at_frequency_hz']:.3g} Hz"
+        print(f"{'worst per-trial factor':<28}{mono['worst_factor']:>12.4g}  {where:<40}"
+              f"{'holds' if mono['holds'] else 'FAILS':>8}")  # fmt: skip
+        band = mono["growth_band_hz"]
+        if band:
+            print(f"  errors grow between {band[0]:.3g} and {band[1]:.3g} Hz")
+        print(f"  slowest learned decay per trial: {mono['slowest_learned_factor']:.4g}")
+    print(f"\nconfiguration at worst p: {[round(v, 4) for v in eq17['at_q']]}")
+    if "note" in eq17:
+        print(f"note: {eq17['note']}")
+    if "paper_note" in summary:
+        print(f"note: {summary['paper_note']}")
+    print("\nverdict: " + ("gains hold" if summary["holds"] else "a condition FAILS"))
+
+
+def design_gains(argv: Sequence[str]) -> int:
+    """``ilic design-gains``: propose learning gains (and remedies) that pass both checks."""
+    parser = _gain_parser("ilic design-gains", design_gains.__doc__ or "")
+    parser.add_argument("--gamma", type=float, default=0.5, help="γ of the model-based L(q)")
+    args = parser.parse_args(argv)
+    from ilic.gain_check import design_gains as run_design
+
+    setup, _ = _gain_setup(args)
+    if args.Kp is None and not args.paper:
+        raise _BadInput("--Kp and --Kv are needed to design for monotonic convergence")
+    design = run_design(setup, gamma=args.gamma)
+    base = " ".join(a for a in argv if a != "--json")
+    best = design["proposals"]["constant_L"]
+    if design["monotonic"]:
+        design["check_command"] = f"ilic check-gains {base} --L '{best['L']}'"
+    elif "matched_pd" in design["remedies"]:
+        r = design["remedies"]["matched_pd"]
+        stripped = _without(list(argv), ("--Kp", "--Kv", "--json"))
+        gains = f"--Kp '{r['Kp']}' --Kv '{r['Kv']}' --L '{r['L']}'"
+        design["check_command"] = f"ilic check-gains {' '.join(stripped)} {gains}"
+    if args.json:
+        print(json.dumps(design, indent=2))
+        return EXIT_OK
+    print(f"constant L (design a): --L '{best['L']}'  max p = {best['max_p']:.4g}, "
+          f"worst per-trial factor {best['monotonic_factor']:.4g}"
+          f" ({'monotonic' if best['monotonic'] else 'NOT monotonic'})")  # fmt: skip
+    model = design["proposals"]["model_based_L"]
+    print(f"model-based L(q) = γ R J⁺ (M_m + M_E)⁻¹, γ = {model['gamma']:g}: max p = "
+          f"{model['max_p']:.4g}; with ±{model['robustness']['error']:.0%} link-mass error "
+          f"max p = {model['robustness']['max_p']:.4g}")  # fmt: skip
+    for name, remedy in design["remedies"].items():
+        cells = ", ".join(f"{k} {v}" for k, v in remedy.items() if k != "note")
+        print(f"remedy {name}: {cells}")
+    if "check_command" in design:
+        print(f"\ncheck with:\n  {design['check_command']}")
+    return EXIT_OK
+
+
+def _without(argv: list[str], options: tuple[str, ...]) -> list[str]:
+    out, skip = [], False
+    for arg in argv:
+        if skip:
+            skip = False
+            continue
+        if arg in options:
+            skip = arg != "--json"
+            continue
+        out.append(arg)
+    return out
+
+
 COMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
     "robot-info": robot_info,
     "reproduce": reproduce,
+    "check-gains": check_gains,
+    "design-gains": design_gains,
 }
 
 

@@ -1,66 +1,229 @@
-"""The learning-gain condition of Theorem 1 (eq. 17), evaluated along a trajectory.
+"""The learning-gain condition of Theorem 1 (eq. 17) along a trajectory, and gain design.
 
-p(t) = ‖I − L(q)(M_m + M_E(X)) J(q) (M(q) + Jᵀ M_E J)⁻¹‖ at every sample; eq. 17
-asks for p(t) ≤ p < 1 everywhere.
+p(t) = ‖I_n − L(q)(M_m + M_E(X)) J(q) R(q)⁻¹‖, R = M + JᵀM_E J, at every sample; eq. 17
+asks for p(t) ≤ p < 1. For a redundant arm (task dimension m < n) the n×n matrix has a
+rank-deficient L(·)J part and its norm cannot fall below 1; what governs w is the
+task-space contraction p_w(t) = ‖I_m − (M_m + M_E) J R⁻¹ L‖. It makes the impedance
+error contract; it says nothing about the null-space motion, which the joint PD loop
+(eq. 7) must keep bounded.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 
 import numpy as np
+import pinocchio as pin
+from scipy import optimize
 
+from ilic.errors import InputError
 from ilic.learning import LearningLaw
-from ilic.setup import Setup
+from ilic.records import TrialRecord
+from ilic.robot import RobotModel
+from ilic.setup import FeedbackGains, Setup
 
 
 @dataclass(frozen=True)
 class ContractionProfile:
-    """p(t) of eq. 17 along a trajectory, and where it is worst."""
+    """p(t) of eq. 17 (and the task-space p_w(t)) along a trajectory."""
 
     time: np.ndarray  # (N,) [s]
-    norm: np.ndarray  # (N,) p(t)
-    contact: np.ndarray  # (N,) whether M_E was active
+    q: np.ndarray  # (N, n) configurations
+    norm: np.ndarray  # (N,) p(t), n×n matrix of eq. 17
+    task_norm: np.ndarray  # (N,) p_w(t), m×m task-space contraction
+    contact: np.ndarray  # (N,) M_E active or environment touching
+    redundant: bool  # task dimension m < n
+
+    @property
+    def governing(self) -> np.ndarray:
+        """The profile that governs w: p for m = n, p_w for a redundant arm."""
+        return self.task_norm if self.redundant else self.norm
 
     @property
     def worst(self) -> int:
-        """Index of the sample with the largest p."""
-        return int(np.argmax(self.norm))
+        """Index of the sample with the largest governing norm."""
+        return int(np.argmax(self.governing))
 
     @property
     def max(self) -> float:
-        return float(self.norm[self.worst])
+        return float(self.governing[self.worst])
 
     @property
     def holds(self) -> bool:
-        """Eq. 17: max p < 1."""
+        """Eq. 17 (task-space form for redundant arms): max p < 1."""
         return self.max < 1.0
 
 
-def eq17_profile(
-    setup: Setup, law: LearningLaw, q: np.ndarray | None = None, order: float | str = 2
-) -> ContractionProfile:
-    """Eq. 17 at each sample of joint positions ``q`` (default: the reference q_d).
+def _samples_of(setup: Setup, trajectory: TrialRecord | np.ndarray | None) -> np.ndarray:
+    if trajectory is None:
+        return setup.joint_samples.position
+    q = trajectory.q if isinstance(trajectory, TrialRecord) else np.asarray(trajectory, float)
+    if q.ndim != 2 or q.shape[1] != setup.robot.nv:
+        raise InputError(f"trajectory must have shape (N, {setup.robot.nv}), got {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise InputError(
+            f"trajectory is not finite at sample {int(np.argwhere(~np.isfinite(q))[0, 0])}"
+        )
+    return q
 
-    ``order`` is the induced matrix norm (numpy ``ord``: 2 spectral, 1, inf, 'fro').
-    """
-    robot, task, env = setup.robot, setup.task, setup.environment
-    q = setup.joint_samples.position if q is None else np.asarray(q, dtype=float)
-    n, m = robot.nv, task.dim
-    values = np.empty(len(q))
-    contact = np.zeros(len(q), dtype=bool)
-    time = setup.settings.time[: len(q)]
-    for i, qi in enumerate(q):
-        mass = robot.mass_matrix(qi)
-        jac = task.jacobian(qi)
-        x = task.position(qi)
-        env_inertia = env.inertia(x, float(time[i]))
-        target = setup.impedance.inertia
-        if env_inertia is not None:
-            contact[i] = True
-            target = target + env_inertia
-            mass = mass + jac.T @ env_inertia @ jac
-        gain = law.gain_at(qi, n, m)
-        matrix = np.eye(n) - gain @ target @ jac @ np.linalg.inv(mass)
-        values[i] = np.linalg.norm(matrix, ord=order)
-    return ContractionProfile(time, values, contact)
+
+def plant_matrices(
+    setup: Setup, q: np.ndarray, time: float = 0.0, robot: RobotModel | None = None
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """(A, R, contact) at q: A = (M_m + M_E) J R⁻¹ (m×n) of eq. 17 and R = M + JᵀM_E J.
+
+    ``robot`` supplies M(q) (e.g. a perturbed model); kinematics come from the setup."""
+    task, env = setup.task, setup.environment
+    mass = (robot or setup.robot).mass_matrix(q)
+    jac = task.jacobian(q)
+    x = task.position(q)
+    env_inertia = env.inertia(x, time)
+    target = setup.impedance.inertia
+    contact = env.in_contact(x, time)
+    if env_inertia is not None:
+        target = target + env_inertia
+        mass = mass + jac.T @ env_inertia @ jac
+        contact = True
+    try:
+        a = target @ jac @ np.linalg.inv(mass)
+    except np.linalg.LinAlgError as e:
+        raise InputError(f"R = M + JᵀM_E J is singular at q = {np.round(q, 4).tolist()}") from e
+    return a, mass, contact
+
+
+def eq17_profile(
+    setup: Setup,
+    law: LearningLaw,
+    trajectory: TrialRecord | np.ndarray | None = None,
+    order: float | str = 2,
+    robot: RobotModel | None = None,
+) -> ContractionProfile:
+    """Eq. 17 at every sample of ``trajectory`` (a record, an (N, n) array of q, or the
+    reference q_d). ``order`` is the induced norm (numpy ``ord``: 2, 1, inf, 'fro').
+    ``robot`` evaluates M(q) on another model (e.g. with mass errors) than L was built on."""
+    q_all = _samples_of(setup, trajectory)
+    n, m = setup.robot.nv, setup.task.dim
+    time = np.arange(len(q_all)) / setup.settings.sampling_rate
+    norms, task_norms = np.empty(len(q_all)), np.empty(len(q_all))
+    contact = np.zeros(len(q_all), dtype=bool)
+    for i, q in enumerate(q_all):
+        a, _, contact[i] = plant_matrices(setup, q, float(time[i]), robot)
+        gain = law.gain_at(q, n, m)
+        norms[i] = np.linalg.norm(np.eye(n) - gain @ a, ord=order)
+        task_norms[i] = np.linalg.norm(np.eye(m) - a @ gain, ord=order)
+    return ContractionProfile(time, q_all, norms, task_norms, contact, redundant=m < n)
+
+
+# -- design ------------------------------------------------------------------------
+def model_based_gain(setup: Setup, gamma: float = 0.5) -> Callable[[np.ndarray], np.ndarray]:
+    """L(q) = γ R(q) J⁺(q) (M_m + M_E)⁻¹ (design b): on the nominal model
+    (I − A L) = (1 − γ) I, i.e. the task-space contraction is |1 − γ| everywhere."""
+    if not 0 < gamma < 2:
+        raise InputError(f"gamma must be in (0, 2) for |1 - gamma| < 1, got {gamma}")
+
+    def gain(q: np.ndarray) -> np.ndarray:
+        a, _, _ = plant_matrices(setup, q)
+        return gamma * np.linalg.pinv(a)
+
+    return gain
+
+
+def design_constant_gain(
+    setup: Setup,
+    trajectory: TrialRecord | np.ndarray | None = None,
+    *,
+    diagonal: bool = True,
+    samples: int = 120,
+) -> tuple[np.ndarray, float]:
+    """A constant L (design a) that minimises max p of eq. 17 (task-space p_w for a
+    redundant arm) over the trajectory; returns (L, achieved max). Diagonal L needs m = n."""
+    q_all = _samples_of(setup, trajectory)
+    n, m = setup.robot.nv, setup.task.dim
+    if diagonal and m != n:
+        raise InputError(f"a diagonal L needs a square task (m = n), got m = {m}, n = {n}")
+    pick = np.linspace(0, len(q_all) - 1, min(samples, len(q_all))).round().astype(int)
+    plants = np.stack([plant_matrices(setup, q_all[i])[0] for i in pick])
+    start = np.linalg.pinv(plants.mean(axis=0))
+    redundant = m < n
+
+    def unpack(x: np.ndarray) -> np.ndarray:
+        return np.diag(x) if diagonal else x.reshape(n, m)
+
+    def worst(x: np.ndarray) -> float:
+        gain = unpack(x)
+        loops = plants @ gain if redundant else gain @ plants
+        return float(
+            np.linalg.norm(np.eye(m if redundant else n) - loops, ord=2, axis=(1, 2)).max()
+        )
+
+    x0 = np.diag(start).copy() if diagonal else start.ravel()
+    options = {"maxiter": 4000 * x0.size, "xatol": 1e-10, "fatol": 1e-12}
+    result = optimize.minimize(worst, x0, method="Nelder-Mead", options=options)
+    best = result.x if result.fun < worst(x0) else x0
+    gain = unpack(best)
+    law = LearningLaw(gain)
+    return gain, eq17_profile(setup, law, q_all).max
+
+
+def scaled_mass_robot(robot: RobotModel, scales: np.ndarray) -> RobotModel:
+    """A copy of the robot whose link inertias (mass, first and second moments) are scaled
+    per joint body by ``scales`` (one per movable joint) — a model error for robustness."""
+    model = robot.model.copy()
+    for j in range(1, model.njoints):
+        inertia = model.inertias[j]
+        s = float(scales[j - 1])
+        model.inertias[j] = pin.Inertia(s * inertia.mass, inertia.lever, s * inertia.inertia)
+    copy = RobotModel(model, name=f"{robot.name} (masses scaled)")
+    return copy
+
+
+def robustness(
+    setup: Setup,
+    law: LearningLaw,
+    error: float = 0.2,
+    draws: int = 20,
+    seed: int = 0,
+    stride: int = 10,
+) -> dict[str, float]:
+    """Max p of eq. 17 when the true link masses differ by up to ±``error`` (uniform
+    ±error on all links, and ``draws`` random per-link scalings in [1 − error, 1 + error]),
+    on every ``stride``-th sample of the reference."""
+    rng = np.random.default_rng(seed)
+    n = setup.robot.nv
+    cases = [np.full(n, 1 - error), np.full(n, 1 + error)]
+    cases += [rng.uniform(1 - error, 1 + error, n) for _ in range(draws)]
+    q = setup.joint_samples.position[::stride]
+    worst = [
+        eq17_profile(setup, law, q, robot=scaled_mass_robot(setup.robot, s)).max for s in cases
+    ]
+    return {"error": error, "max_p_lighter": worst[0], "max_p_heavier": worst[1],
+            "max_p_random": float(max(worst[2:])), "max_p": float(max(worst))}  # fmt: skip
+
+
+def matched_pd_gains(setup: Setup, q: np.ndarray | None = None) -> FeedbackGains:
+    """PD gains matched to the target impedance (remedy c): K_p = M̄ J̄⁺M_m⁻¹K_m J̄,
+    K_v = M̄ J̄⁺M_m⁻¹C_m J̄ at q̄ (default mid-reference), symmetrised; for X = q this is
+    K_p = M̄ M_m⁻¹K_m, so the PD loop has the target's dynamics and m → w is ≈ −M_m M⁻¹."""
+    ref = setup.joint_samples.position
+    q_bar = ref[len(ref) // 2] if q is None else np.asarray(q, dtype=float)
+    mass = setup.robot.mass_matrix(q_bar)
+    jac = setup.task.jacobian(q_bar)
+    inverse_target = np.linalg.inv(setup.impedance.inertia)
+    pinv = np.linalg.pinv(jac)
+
+    def matched(target_gain: np.ndarray) -> np.ndarray:
+        gain = mass @ pinv @ inverse_target @ target_gain @ jac
+        gain = 0.5 * (gain + gain.T)
+        if jac.shape[0] < jac.shape[1]:  # keep the null space stiff enough to be PD
+            scale = np.trace(gain) / jac.shape[1]
+            projector = np.eye(jac.shape[1]) - pinv @ jac
+            gain = gain + scale * projector.T @ projector
+        return gain
+
+    return FeedbackGains(matched(setup.impedance.stiffness), matched(setup.impedance.damping))
+
+
+def with_gains(setup: Setup, gains: FeedbackGains) -> Setup:
+    """The setup with other PD gains."""
+    return replace(setup, gains=gains)

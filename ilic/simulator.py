@@ -22,7 +22,7 @@ from ilic.setup import Setup
 from ilic.task_space import JointSpace
 
 
-class _ArmInContact:
+class ArmInContact:
     """The closed-loop arm + environment right-hand side, evaluated without re-validation."""
 
     def __init__(self, setup: Setup) -> None:
@@ -70,6 +70,27 @@ class _ArmInContact:
         contact = bool(np.any(stiffness_force != 0)) or env_inertia is not None
         return qdd, x, xd, xdd, force, contact
 
+    def hold(
+        self, q: np.ndarray, v: np.ndarray, torque: np.ndarray, time: float,
+        qdd: np.ndarray, h: float, substeps: int,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(q, q̇) one sample later under a held torque: ``substeps`` RK4 steps of size h;
+        ``qdd`` is q̈ at the start (already known from the record)."""  # fmt: skip
+        a1 = qdd
+        for step in range(substeps):
+            ts = time + step * h
+            if step:
+                a1 = self.stage(q, v, torque, ts)
+            q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
+            a2 = self.stage(q2, v2, torque, ts + 0.5 * h)
+            q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
+            a3 = self.stage(q3, v3, torque, ts + 0.5 * h)
+            q4, v4 = q + h * v3, v + h * a3
+            a4 = self.stage(q4, v4, torque, ts + h)
+            q = q + h / 6.0 * (v + 2 * v2 + 2 * v3 + v4)
+            v = v + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+        return q, v
+
     def stage(self, q: np.ndarray, v: np.ndarray, torque: np.ndarray, time: float) -> np.ndarray:
         """q̈ only (an RK4 stage)."""
         if self.identity:
@@ -109,7 +130,7 @@ def run_trial(
         v = check.vector(initial_state[1], n, "initial_state[1] (v)")
     q, v = q.copy(), v.copy()
 
-    arm = _ArmInContact(setup)
+    arm = ArmInContact(setup)
     kp, kv = setup.gains.stiffness, setup.gains.damping
     joint = setup.joint_samples
     m_dim = setup.task.dim
@@ -130,19 +151,7 @@ def run_trial(
         task_out["force"][i], contact[i] = force, touching
         if i == count - 1:
             break
-        a1 = qdd
-        for step in range(settings.substeps):
-            ts = t + step * h
-            if step:
-                a1 = arm.stage(q, v, torque, ts)
-            q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
-            a2 = arm.stage(q2, v2, torque, ts + 0.5 * h)
-            q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
-            a3 = arm.stage(q3, v3, torque, ts + 0.5 * h)
-            q4, v4 = q + h * v3, v + h * a3
-            a4 = arm.stage(q4, v4, torque, ts + h)
-            q = q + h / 6.0 * (v + 2 * v2 + 2 * v3 + v4)
-            v = v + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+        q, v = arm.hold(q, v, torque, t, qdd, h, settings.substeps)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             raise DivergenceError(
                 f"trial {trial} diverged at t = {time[i + 1]:.4f} s (sample {i + 1} of {count}): "

@@ -1,0 +1,102 @@
+"""check-gains / design-gains: text formats, exit codes, and design → check → learn."""
+
+from __future__ import annotations
+
+import json
+import shlex
+
+import numpy as np
+import pytest
+
+from ilic.cli import main
+from ilic.errors import InputError
+from ilic.gain_check import format_matrix, parse_matrix
+
+TARGET = ["--Mm", "50,40,40", "--Cm", "200,200,200", "--Km", "800,1000,1000"]
+STIFF_PD = ["--Kp", "20000,400,200", "--Kv", "400,40,20"]
+
+
+def test_matrix_text_round_trip() -> None:
+    assert np.array_equal(parse_matrix("1,2,3", 3, "M"), np.diag([1.0, 2.0, 3.0]))
+    assert np.array_equal(parse_matrix("2", 2, "M"), 2 * np.eye(2))
+    full = np.array([[1.0, 0.5], [0.25, 2.0]])
+    assert np.array_equal(parse_matrix(format_matrix(full), 2, "M"), full)
+    with pytest.raises(InputError, match=r"--L: expected 3 diagonal values, got 2 in '1,2'"):
+        parse_matrix("1,2", 3, "--L")
+    with pytest.raises(InputError, match=r"--Kp: cannot read '1,x,3' as numbers"):
+        parse_matrix("1,x,3", 3, "--Kp")
+    with pytest.raises(InputError, match=r"--Mm: values must be finite"):
+        parse_matrix("1,nan,3", 3, "--Mm")
+
+
+def test_paper_gains_fail(capsys) -> None:
+    assert main(["check-gains", "--robot", "tt3000", "--paper"]) == 1
+    out = capsys.readouterr().out
+    assert "FAILS" in out and "controller units" in out
+
+
+def test_design_note_case_fails_monotonic_only(capsys) -> None:
+    code = main(["check-gains", *TARGET, *STIFF_PD, "--L", "0.3,0.028,0.0056", "--json"])
+    report = json.loads(capsys.readouterr().out)
+    assert code == 1
+    assert report["eq17"]["holds"] and report["eq17"]["max_p"] == pytest.approx(0.913, abs=0.01)
+    assert not report["monotonic"]["holds"]
+    assert report["monotonic"]["worst_factor"] > 1.4
+
+
+def test_design_then_check_then_learn(capsys) -> None:
+    assert main(["design-gains", *TARGET, *STIFF_PD, "--json"]) == 0
+    design = json.loads(capsys.readouterr().out)
+    command = shlex.split(design["check_command"])
+    assert command[:2] == ["ilic", "check-gains"]
+    assert main([*command[1:], "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["holds"] and report["monotonic"]["worst_factor"] < 1.0
+    # learning with the proposed gains converges in the simulator
+    from dataclasses import replace
+
+    from ilic import FeedbackGains, LearningLaw, learn
+    from ilic.experiments import tt3000_paper
+
+    args = dict(zip(command[2::2], command[3::2], strict=False))
+    setup = replace(tt3000_paper().setup, environment=None,
+                    gains=FeedbackGains(parse_matrix(args["--Kp"], 3, "Kp"),
+                                        parse_matrix(args["--Kv"], 3, "Kv")))  # fmt: skip
+    history = learn(setup, LearningLaw(parse_matrix(args["--L"], 3, "L")), 6, progress=False)
+    energy = np.sqrt((history.stacked("w") ** 2).sum(axis=(1, 2)))
+    assert np.all(np.diff(energy) < 0) and energy[-1] < 0.05 * energy[0]
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--L", "1,2"], "--L: expected 3 diagonal values, got 2"),
+        (["--L", "1,2,3", "--Kp", "1,2,3"], "give both --Kp and --Kv"),
+        (["--L", "a,b,c"], "--L: cannot read 'a,b,c' as numbers"),
+        (["--L", "1,1,1", "--robot", "nobot"], "unknown robot 'nobot'"),
+        (["--L", "1,1,1", "--task", "frame:hand"], "robot 'tt3000' has no frame 'hand'"),
+        (["--L", "1,1,1", "--environment", "wall"], "environment must be 'none' or 'plane:"),
+    ],
+)
+def test_bad_input_exits_2(capsys, argv, message) -> None:
+    assert main(["check-gains", *TARGET, *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_trajectory_files(capsys, tmp_path) -> None:
+    empty = tmp_path / "empty.csv"
+    empty.write_text("")
+    assert main(["check-gains", *TARGET, "--L", "0.3,0.03,0.01", "--trajectory", str(empty)]) == 2
+    assert "empty file" in capsys.readouterr().err
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time,joint1,joint2,joint3\n0,0,2,1.5\n0.1,0,2,oops\n")
+    assert main(["check-gains", *TARGET, "--L", "0.3,0.03,0.01", "--trajectory", str(bad)]) == 2
+    assert "line 3: not a number" in capsys.readouterr().err
+    good = tmp_path / "good.csv"
+    t = np.arange(50) * 0.02
+    rows = "\n".join(f"{ti},{-0.01 * ti},{2.0 + 0.1 * ti},{1.5}" for ti in t)
+    good.write_text("time,joint1,joint2,joint3\n" + rows + "\n")
+    assert main(["check-gains", *TARGET, "--L", "0.3,0.03,0.01", "--trajectory", str(good),
+                 "--json"]) == 0  # fmt: skip
+    assert json.loads(capsys.readouterr().out)["eq17"]["holds"]
