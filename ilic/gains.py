@@ -75,9 +75,12 @@ def plant_matrices(
 
     ``robot`` supplies M(q) (e.g. a perturbed model); kinematics come from the setup."""
     task, env = setup.task, setup.environment
-    mass = (robot or setup.robot).mass_matrix(q)
-    jac = task.jacobian(q)
-    x = task.position(q)
+    model = (robot or setup.robot).model
+    mass = pin.crba(model, (robot or setup.robot).data, q)
+    mass = np.triu(mass) + np.triu(mass, 1).T
+    x, jac, _ = task._full(q, None)  # trusted: q comes validated from the profile
+    rows = list(task.axes)
+    x, jac = x[rows], jac[rows]
     env_inertia = env.inertia(x, time)
     target = setup.impedance.inertia
     contact = env.in_contact(x, time)
@@ -86,7 +89,7 @@ def plant_matrices(
         mass = mass + jac.T @ env_inertia @ jac
         contact = True
     try:
-        a = target @ jac @ np.linalg.inv(mass)
+        a = np.linalg.solve(mass.T, (target @ jac).T).T  # (M_m + M_E) J R⁻¹
     except np.linalg.LinAlgError as e:
         raise InputError(f"R = M + JᵀM_E J is singular at q = {np.round(q, 4).tolist()}") from e
     return a, mass, contact
@@ -105,13 +108,13 @@ def eq17_profile(
     q_all = _samples_of(setup, trajectory)
     n, m = setup.robot.nv, setup.task.dim
     time = np.arange(len(q_all)) / setup.settings.sampling_rate
-    norms, task_norms = np.empty(len(q_all)), np.empty(len(q_all))
+    plants = np.empty((len(q_all), m, n))
     contact = np.zeros(len(q_all), dtype=bool)
     for i, q in enumerate(q_all):
-        a, _, contact[i] = plant_matrices(setup, q, float(time[i]), robot)
-        gain = law.gain_at(q, n, m)
-        norms[i] = np.linalg.norm(np.eye(n) - gain @ a, ord=order)
-        task_norms[i] = np.linalg.norm(np.eye(m) - a @ gain, ord=order)
+        plants[i], _, contact[i] = plant_matrices(setup, q, float(time[i]), robot)
+    gains = law.gains_along(q_all, m)  # (N, n, m)
+    norms = np.linalg.norm(np.eye(n) - gains @ plants, ord=order, axis=(1, 2))
+    task_norms = np.linalg.norm(np.eye(m) - plants @ gains, ord=order, axis=(1, 2))
     return ContractionProfile(time, q_all, norms, task_norms, contact, redundant=m < n)
 
 
