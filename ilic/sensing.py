@@ -400,3 +400,86 @@ class ForceSensorNoise:
         if not isinstance(rng, np.random.Generator):
             raise InputError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
         return true + self.bias + self.std * rng.standard_normal(true.shape)
+
+
+@dataclass(frozen=True)
+class Sensing:
+    """How the controller senses the arm; every part is off by default.
+
+    - ``encoders``: the PD loop (eq. 7) then sees quantised positions, and a velocity from
+      their backward difference, low-passed on-line (first order, ``velocity_cutoff_hz``;
+      None: raw difference). Without encoders the loop sees the true state.
+    - ``force_noise``: the force used by the learning law is F + bias + noise.
+    - ``derivative_cutoff_hz``: the learning law's Ẋ and Ẍ (and X) come off-line from the
+      sampled positions, by ``differentiation`` = ``"fft"`` (:func:`fft_derivatives`, the
+      paper's method) or ``"central"`` (:func:`central_differences`, no filtering);
+      None: the simulator's exact values (only without encoders).
+    - ``seed``: the force noise of trial k is drawn from ``default_rng([seed, k])``.
+    """
+
+    encoders: EncoderQuantizer | None = None
+    force_noise: ForceSensorNoise | None = None
+    derivative_cutoff_hz: float | None = None
+    differentiation: str = "fft"
+    velocity_cutoff_hz: float | None = None
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.differentiation not in ("fft", "central"):
+            raise InputError(
+                f"differentiation must be 'fft' or 'central', got {self.differentiation!r}"
+            )
+        for name in ("derivative_cutoff_hz", "velocity_cutoff_hz"):
+            value = getattr(self, name)
+            if value is not None:
+                number = _scalar(value, name)
+                if not number > 0:
+                    raise InputError(f"{name} must be > 0 Hz, got {number}")
+                object.__setattr__(self, name, number)
+        if self.encoders is not None and self.derivative_cutoff_hz is None:
+            if self.differentiation == "fft":
+                raise InputError(
+                    "derivative_cutoff_hz is required with encoders: the learning law must "
+                    "differentiate the measured positions off-line"
+                )
+
+    @property
+    def active(self) -> bool:
+        """Whether anything differs from exact sensing."""
+        return (
+            self.encoders is not None
+            or self.force_noise is not None
+            or self.derivative_cutoff_hz is not None
+            or self.differentiation == "central"
+        )
+
+    def rng(self, trial: int) -> np.random.Generator:
+        """The reproducible generator of trial ``trial``."""
+        return np.random.default_rng([self.seed, trial])
+
+    def derivatives(
+        self, x: np.ndarray, dt: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(X, Ẋ, Ẍ) estimated off-line from sampled positions x (N, m)."""
+        if self.differentiation == "central":
+            xd, xdd = central_differences(x, dt)
+            return x, xd, xdd
+        assert self.derivative_cutoff_hz is not None  # checked in __post_init__
+        return fft_derivatives(x, dt, self.derivative_cutoff_hz)
+
+
+class OnlineVelocity:
+    """The PD loop's velocity estimate: backward difference of measured positions,
+    optionally low-passed (first order, cutoff ``cutoff_hz``)."""
+
+    def __init__(self, v0: np.ndarray, q0: np.ndarray, dt: float, cutoff_hz: float | None):
+        self.previous = q0.copy()
+        self.estimate = v0.copy()
+        self.dt = dt
+        self.alpha = 1.0 if cutoff_hz is None else 1.0 - np.exp(-2 * np.pi * cutoff_hz * dt)
+
+    def update(self, q_measured: np.ndarray) -> np.ndarray:
+        raw = (q_measured - self.previous) / self.dt
+        self.previous = q_measured
+        self.estimate = self.estimate + self.alpha * (raw - self.estimate)
+        return self.estimate

@@ -12,8 +12,10 @@ from ilic import _validation as check
 from ilic.environment import Environment, FreeSpace
 from ilic.errors import InputError, TrajectoryError
 from ilic.impedance import ErrorForm, TargetImpedance
+from ilic.perturbations import Perturbations
 from ilic.reference import Trajectory, check_covers
 from ilic.robot import RobotModel
+from ilic.sensing import Sensing
 from ilic.task_space import JointSpace, TaskSpace
 
 
@@ -98,6 +100,8 @@ class Setup:
     ``task_reference`` defaults to X_d = h(q_d) (for :class:`JointSpace`, X_d = q_d).
     ``initial_position``/``initial_velocity`` default to q_d(0), q̇_d(0) (A6); a
     given initial state must match them within ``initial_tolerance``.
+    ``sensing`` (encoders, force noise, off-line differentiation) and ``perturbations``
+    (Section 4: b_q0, b_d, b_n) are off by default.
     """
 
     robot: RobotModel
@@ -113,6 +117,8 @@ class Setup:
     initial_tolerance: float = 1e-6
     error_form: ErrorForm = "eq13"
     desired_force: np.ndarray | None = field(default=None, repr=False)
+    sensing: Sensing | None = None
+    perturbations: Perturbations | None = None
 
     def __post_init__(self) -> None:
         n, m = self.robot.nv, self.task.dim
@@ -154,6 +160,22 @@ class Setup:
         if self.task_reference is not None:
             check_covers(self.task_reference, duration, "task_reference")
         self._check_initial_state()
+        if self.sensing is not None:
+            encoders = self.sensing.encoders
+            if encoders is not None and encoders.n_joints != n:
+                raise InputError(f"sensing.encoders has {encoders.n_joints} joints, the robot {n}")
+            noise = self.sensing.force_noise
+            if noise is not None and noise.std.size != m:
+                raise InputError(f"sensing.force_noise has {noise.std.size} axes, the task {m}")
+            cutoff = self.sensing.derivative_cutoff_hz
+            if cutoff is not None:
+                nyquist = self.settings.sampling_rate / 2
+                lowest = 1.0 / self.settings.duration
+                if not lowest <= cutoff <= nyquist:
+                    raise InputError(
+                        f"sensing.derivative_cutoff_hz must lie between one cycle per trial "
+                        f"{lowest:.4g} Hz and the Nyquist frequency {nyquist:g} Hz, got {cutoff}"
+                    )
 
     # -- sampled references --------------------------------------------------
     @cached_property

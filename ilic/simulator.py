@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike
 from ilic import _validation as check
 from ilic.errors import DivergenceError
 from ilic.records import TrialRecord
+from ilic.sensing import OnlineVelocity, Sensing
 from ilic.setup import Setup
 from ilic.task_space import JointSpace
 
@@ -129,6 +130,21 @@ def run_trial(
         q = check.vector(initial_state[0], n, "initial_state[0] (q)")
         v = check.vector(initial_state[1], n, "initial_state[1] (v)")
     q, v = q.copy(), v.copy()
+    noise = None
+    perturbations = setup.perturbations
+    if perturbations is not None and perturbations.active:
+        drawn = perturbations.draw(trial, q, v, count, dt, setup.task.dim)
+        if initial_state is None:
+            q, v = drawn.initial_position, drawn.initial_velocity
+        if drawn.dynamics is not None:
+            d_k = drawn.dynamics if d_k is None else d_k + drawn.dynamics
+        noise = drawn.noise
+    sensing = setup.sensing if setup.sensing is not None and setup.sensing.active else None
+    encoders = None if sensing is None else sensing.encoders
+    if encoders is not None:
+        online = OnlineVelocity(
+            setup.joint_samples.velocity[0], encoders.measure(q), dt, sensing.velocity_cutoff_hz
+        )
 
     arm = ArmInContact(setup)
     kp, kv = setup.gains.stiffness, setup.gains.damping
@@ -143,7 +159,12 @@ def run_trial(
 
     for i in range(count):
         t = time[i]
-        u = kv @ (joint.velocity[i] - v) + kp @ (joint.position[i] - q) + m_k[i]
+        if encoders is None:
+            u = kv @ (joint.velocity[i] - v) + kp @ (joint.position[i] - q) + m_k[i]
+        else:  # the controller sees only quantised positions and its velocity estimate
+            q_seen = encoders.measure(q)
+            v_seen = online.update(q_seen) if i else online.estimate
+            u = kv @ (joint.velocity[i] - v_seen) + kp @ (joint.position[i] - q_seen) + m_k[i]
         torque = u if d_k is None else u - d_k[i]
         qdd, x, xd, xdd, force, touching = arm.acceleration(q, v, torque, t)
         out["q"][i], out["v"][i], out["a"][i], out["u"][i] = q, v, qdd, u
@@ -165,9 +186,38 @@ def run_trial(
             )
 
     ref = setup.task_samples
-    w = setup.impedance.error(
-        task_out["x"], task_out["xd"], task_out["xdd"], task_out["force"],
-        ref.position, ref.velocity, ref.acceleration,
-        form=setup.error_form, desired_force=setup.desired_force,
-    )  # fmt: skip
-    return TrialRecord(time=time, m=m_k, w=w, w_measured=w, contact=contact, **out, **task_out)
+
+    def impedance_error(x, xd, xdd, force):
+        return setup.impedance.error(
+            x, xd, xdd, force, ref.position, ref.velocity, ref.acceleration,
+            form=setup.error_form, desired_force=setup.desired_force,
+        )  # fmt: skip
+
+    w = impedance_error(task_out["x"], task_out["xd"], task_out["xdd"], task_out["force"])
+    w_measured = w
+    if sensing is not None:
+        w_measured = impedance_error(*_sensed_signals(setup, sensing, out["q"], task_out, trial))
+    if noise is not None:  # eq. 46: ŵ_k = w_k + n_k
+        w_measured = w_measured + noise
+    return TrialRecord(
+        time=time, m=m_k, w=w, w_measured=w_measured, contact=contact, **out, **task_out
+    )
+
+
+def _sensed_signals(setup: Setup, sensing: Sensing, q: np.ndarray, task_out: dict, trial: int):
+    """(X, Ẋ, Ẍ, F) as the learning law sees them: from quantised positions, differentiated
+    off-line, and the force sensor's reading (Remark 3)."""
+    dt = setup.settings.dt
+    if sensing.encoders is None:
+        x = task_out["x"]
+    else:
+        q_measured = sensing.encoders.measure(q)
+        x = np.stack([setup.task.position(qi) for qi in q_measured])
+    if sensing.derivative_cutoff_hz is None and sensing.differentiation == "fft":
+        x, xd, xdd = task_out["x"], task_out["xd"], task_out["xdd"]
+    else:
+        x, xd, xdd = sensing.derivatives(x, dt)
+    force = task_out["force"]
+    if sensing.force_noise is not None:
+        force = sensing.force_noise.measure(force, sensing.rng(trial))
+    return x, xd, xdd, force

@@ -1,0 +1,87 @@
+"""Section 4 perturbations (A'6–A'8) and sensing in the loop: bounds, reproducibility,
+and bit-for-bit equality with the noise-free trial when everything is off."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from ilic.errors import InputError
+from ilic.experiments import tt3000_paper
+from ilic.perturbations import Perturbations
+from ilic.sensing import ForceSensorNoise, Sensing, tt3000_encoders
+from ilic.simulator import run_trial
+
+
+@pytest.fixture(scope="module")
+def setup():
+    return tt3000_paper().setup
+
+
+def test_everything_off_is_bit_for_bit(setup) -> None:
+    plain = run_trial(setup, trial=3)
+    off = run_trial(replace(setup, perturbations=Perturbations(), sensing=Sensing()), trial=3)
+    for name in ("q", "v", "a", "u", "w", "w_measured", "force"):
+        np.testing.assert_array_equal(getattr(off, name), getattr(plain, name))
+
+
+def test_bounds_and_reproducibility() -> None:
+    bounds = Perturbations(initial_state=0.01, dynamics=5.0, noise=2.0, seed=7)
+    q0, v0 = np.array([0.0, 2.0, 1.9]), np.zeros(3)
+    first = bounds.draw(4, q0, v0, 500, 1 / 244, 3)
+    again = bounds.draw(4, q0, v0, 500, 1 / 244, 3)
+    other = bounds.draw(5, q0, v0, 500, 1 / 244, 3)
+    np.testing.assert_array_equal(first.dynamics, again.dynamics)
+    assert not np.array_equal(first.dynamics, other.dynamics)
+    offset = np.concatenate([first.initial_position - q0, first.initial_velocity - v0])
+    assert 0 < np.linalg.norm(offset) <= 0.01
+    assert np.linalg.norm(first.dynamics, axis=1).max() == pytest.approx(5.0)
+    assert np.linalg.norm(first.noise, axis=1).max() <= 2.0
+    with pytest.raises(InputError, match=r"noise bound must be >= 0, got -1.0"):
+        Perturbations(noise=-1.0)
+    with pytest.raises(InputError, match=r"dynamics must be finite"):
+        Perturbations(dynamics=float("nan"))
+
+
+def test_perturbed_trial(setup) -> None:
+    perturbed = replace(setup, perturbations=Perturbations(initial_state=1e-3, noise=0.5))
+    record = run_trial(perturbed, trial=0)
+    start = np.concatenate([record.q[0], record.v[0]])
+    reference = np.concatenate(setup.initial_state)
+    assert 0 < np.linalg.norm(start - reference) <= 1e-3
+    assert 0 < np.abs(record.w_measured - record.w).max() <= 0.5
+
+
+def test_fft_sensing_recovers_smooth_impedance_error(setup) -> None:
+    """Off-line FFT derivatives of exact positions give w close to the exact one away from
+    t = 0 (where q̈ jumps: the arm starts at rest with gravity acting)."""
+    sensed = replace(setup, sensing=Sensing(derivative_cutoff_hz=8.0))
+    record = run_trial(sensed)
+    interior = slice(244, -244)
+    error = np.abs(record.w_measured[interior] - record.w[interior]).max(axis=0)
+    assert error[0] < 0.01 * np.abs(record.w[interior, 0]).max()  # joint 1, contact kinks
+    assert np.all(error[1:] < 5e-3)  # [N m], on w of 0.01–0.4 N m
+
+
+def test_encoders_in_the_loop(setup) -> None:
+    sensing = Sensing(tt3000_encoders(), ForceSensorNoise([0.5, 0.0, 0.0], [0.0] * 3),
+                      derivative_cutoff_hz=5.0, velocity_cutoff_hz=30.0, seed=1)  # fmt: skip
+    record = run_trial(replace(setup, sensing=sensing), trial=2)
+    again = run_trial(replace(setup, sensing=sensing), trial=2)
+    np.testing.assert_array_equal(record.w_measured, again.w_measured)  # seeded
+    assert not np.array_equal(record.q, run_trial(setup).q)  # the PD loop sees counts
+
+
+def test_bad_sensing(setup) -> None:
+    with pytest.raises(
+        InputError, match=r"derivative_cutoff_hz must lie between one cycle per trial"
+    ):
+        replace(setup, sensing=Sensing(derivative_cutoff_hz=200.0))
+    with pytest.raises(InputError, match=r"derivative_cutoff_hz must lie between"):
+        replace(setup, sensing=Sensing(derivative_cutoff_hz=0.01))
+    with pytest.raises(InputError, match=r"derivative_cutoff_hz is required with encoders"):
+        Sensing(tt3000_encoders())
+    with pytest.raises(InputError, match=r"differentiation must be 'fft' or 'central'"):
+        Sensing(differentiation="spline")
