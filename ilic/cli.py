@@ -187,9 +187,10 @@ def _gain_setup(args: argparse.Namespace):
             raise _BadInput(f"--trajectory paper is the TT3000's eq. 61; robot {robot.name!r} "
                             f"has {robot.nv} joints: give a trajectory file")  # fmt: skip
         reference = paper_reference(args.fs)
+        samples = 3600  # T = 3600 / f_s (Section 5.2), samples t_i = i / f_s, i < 3600
     else:
         reference = load_trajectory(args.trajectory, robot.joint_names)
-    samples = int(np.floor(reference.duration * args.fs + 1e-9)) + 1
+        samples = int(np.floor(reference.duration * args.fs + 1e-9)) + 1
     n = robot.nv
     if (args.Kp is None) != (args.Kv is None):
         raise _BadInput("give both --Kp and --Kv, or neither")
@@ -343,11 +344,101 @@ def _without(argv: list[str], options: tuple[str, ...]) -> list[str]:
     return out
 
 
+# -- learning from logged trials ---------------------------------------------------
+def learn_init(argv: Sequence[str]) -> int:
+    """``ilic learn-init``: create a learner state for logged trials (see learn-step)."""
+    parser = _gain_parser("ilic learn-init", learn_init.__doc__ or "")
+    parser.add_argument("--L", help="constant learning gain L (n×m)")
+    parser.add_argument("--gamma", type=float, help="model-based L(q) = γ R J⁺ (M_m + M_E)⁻¹")
+    parser.add_argument("--cutoff", type=float, default=5.0,
+                        help="FFT cutoff for the off-line Ẋ, Ẍ [Hz] (default 5)")  # fmt: skip
+    parser.add_argument("--q-cutoff", default=None, help="Q-filter cutoff [Hz], or one per joint")
+    parser.add_argument("--q-order", type=int, default=4, help="Q-filter order")
+    parser.add_argument("--out", required=True, help="learner state file (.npz)")
+    args = parser.parse_args(argv)
+    from ilic.logged_learning import Learner
+
+    setup, paper_gain = _gain_setup(args)
+    if (args.L is None) == (args.gamma is None) and paper_gain is None:
+        raise _BadInput("give exactly one of --L and --gamma")
+    if args.gamma is not None:
+        spec: dict[str, Any] = {"kind": "model_based", "gamma": args.gamma}
+    else:
+        gain = paper_gain if args.L is None else _parse_gain(args.L, setup.robot.nv, setup.task.dim)
+        spec = {"kind": "constant", "L": np.asarray(gain).tolist()}
+    if args.q_cutoff:
+        spec["q_cutoff_hz"] = [None if c in ("none", "-") else float(c)
+                               for c in args.q_cutoff.split(",")]  # fmt: skip
+        spec["q_order"] = args.q_order
+    nyquist = 0.5 * setup.settings.sampling_rate
+    if not 1.0 / setup.settings.duration <= args.cutoff <= nyquist:
+        raise _BadInput(f"--cutoff must lie between {1.0 / setup.settings.duration:.3g} Hz and "
+                        f"the Nyquist frequency {nyquist:g} Hz, got {args.cutoff}")  # fmt: skip
+    learner = Learner.from_setup(setup, spec, args.cutoff)
+    path = learner.save(args.out)
+    columns = ",".join(["time", *(f"q_{j}" for j in setup.robot.joint_names),
+                        *(f"F_{a}" for a in setup.task.axis_names)])  # fmt: skip
+    print(f"wrote {path}: {setup.settings.samples} samples at {setup.settings.sampling_rate:g} Hz")
+    print(f"log columns: {columns}")
+    return EXIT_OK
+
+
+def learn_step(argv: Sequence[str]) -> int:
+    """``ilic learn-step --log TRIAL.csv --state LEARNER.npz --out NEXT.csv``: one update."""
+    parser = _Parser(prog="ilic learn-step", description=learn_step.__doc__)
+    parser.add_argument("--log", required=True, help="the logged trial (CSV)")
+    parser.add_argument("--state", required=True, help="learner state (.npz), updated in place")
+    parser.add_argument("--out", required=True, help="next feedforward m_{k+1} (CSV)")
+    parser.add_argument("--resample", action="store_true", help="interpolate onto the grid")
+    parser.add_argument("--json", action="store_true", help="print JSON")
+    args = parser.parse_args(argv)
+    from ilic.logged_learning import Learner, read_log, write_feedforward
+
+    learner = Learner.load(args.state)
+    log = read_log(args.log, learner.robot.joint_names, learner.task.axis_names)
+    following = learner.step(log, resample=args.resample)
+    write_feedforward(args.out, learner.time, following, learner.robot.joint_names)
+    learner.save(args.state)  # only after the step and the output succeeded
+    report = {"trial": learner.trials - 1, "sup_w": learner.norms["sup_w"][-1],
+              "rms_w": learner.norms["rms_w"][-1], "feedforward": str(args.out)}  # fmt: skip
+    if args.json:
+        print(json.dumps(report))
+    else:
+        cells = ", ".join(f"{a} {v:.4g}" for a, v in zip(learner.task.axis_names, report["sup_w"],
+                                                         strict=True))  # fmt: skip
+        print(f"trial {report['trial']}: sup|w| {cells}; wrote {args.out}")
+    return EXIT_OK
+
+
+def learn_status(argv: Sequence[str]) -> int:
+    """``ilic learn-status LEARNER.npz``: every logged trial's error norms."""
+    parser = _Parser(prog="ilic learn-status", description=learn_status.__doc__)
+    parser.add_argument("state")
+    parser.add_argument("--json", action="store_true", help="print JSON")
+    args = parser.parse_args(argv)
+    from ilic.logged_learning import Learner
+
+    learner = Learner.load(args.state)
+    if args.json:
+        print(json.dumps({"robot": learner.robot.name, "task": learner.task.label,
+                          "axes": list(learner.task.axis_names), **learner.norms}))  # fmt: skip
+        return EXIT_OK
+    axes = learner.task.axis_names
+    print(f"robot {learner.robot.name}, task {learner.task.label}, {learner.trials} trials")
+    print(f"{'trial':>5}" + "".join(f"{'sup|w| ' + a:>18}" for a in axes))
+    for k, row in enumerate(learner.norms["sup_w"]):
+        print(f"{k:>5}" + "".join(f"{v:>18.4g}" for v in row))
+    return EXIT_OK
+
+
 COMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
     "robot-info": robot_info,
     "reproduce": reproduce,
     "check-gains": check_gains,
     "design-gains": design_gains,
+    "learn-init": learn_init,
+    "learn-step": learn_step,
+    "learn-status": learn_status,
 }
 
 
