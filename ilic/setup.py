@@ -101,7 +101,8 @@ class Setup:
     ``initial_position``/``initial_velocity`` default to q_d(0), q̇_d(0) (A6); a
     given initial state must match them within ``initial_tolerance``.
     ``sensing`` (encoders, force noise, off-line differentiation) and ``perturbations``
-    (Section 4: b_q0, b_d, b_n) are off by default.
+    (Section 4: b_q0, b_d, b_n) are off by default. For a task other than X = q, a joint
+    reference along which σ_min(J) < ``singularity_threshold`` is rejected (None: no check).
     """
 
     robot: RobotModel
@@ -119,6 +120,7 @@ class Setup:
     desired_force: np.ndarray | None = field(default=None, repr=False)
     sensing: Sensing | None = None
     perturbations: Perturbations | None = None
+    singularity_threshold: float | None = 1e-3
 
     def __post_init__(self) -> None:
         n, m = self.robot.nv, self.task.dim
@@ -160,6 +162,13 @@ class Setup:
         if self.task_reference is not None:
             check_covers(self.task_reference, duration, "task_reference")
         self._check_initial_state()
+        if self.singularity_threshold is not None and not isinstance(self.task, JointSpace):
+            from ilic.inverse_kinematics import reach_report
+
+            joint = self.joint_samples
+            reach_report(self.task, joint.position, self.settings.time).check(
+                self.singularity_threshold
+            )
         if self.sensing is not None:
             encoders = self.sensing.encoders
             if encoders is not None and encoders.n_joints != n:

@@ -1,0 +1,111 @@
+"""Joint references for Cartesian tasks: inverse kinematics along a task trajectory, and
+the reach report that catches singularities and unreachable points before a trial runs.
+
+At each sample, h(q) = X_d(t) is solved by damped least squares (Levenberg–Marquardt
+steps J⁺ through Pinocchio's Jacobians), warm-started from the previous sample, so a
+redundant arm takes the minimum-norm motion; then q̇_d = J⁺Ẋ_d and
+q̈_d = J⁺(Ẍ_d − J̇q̇_d) (eqs. 4, 25), exact rather than differenced.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ilic.errors import InverseKinematicsError, TrajectoryError
+from ilic.reference import SampledTrajectory, Trajectory
+from ilic.setup import TrialSettings
+from ilic.task_space import TaskSpace
+
+
+@dataclass(frozen=True)
+class ReachReport:
+    """Along a joint trajectory: the smallest singular value σ_min(J(q(t))) and where it is
+    lowest, and (for IK) the residual ‖h(q) − X_d‖."""
+
+    time: np.ndarray  # (N,) [s]
+    smallest_singular_value: np.ndarray  # (N,)
+    residual: np.ndarray  # (N,) [task units], zeros when not from IK
+
+    @property
+    def worst(self) -> int:
+        return int(np.argmin(self.smallest_singular_value))
+
+    def check(self, threshold: float) -> None:
+        """Raise TrajectoryError if σ_min falls below ``threshold`` anywhere."""
+        i = self.worst
+        if self.smallest_singular_value[i] < threshold:
+            raise TrajectoryError(
+                f"the reference passes near a singularity: smallest singular value of J is "
+                f"{self.smallest_singular_value[i]:.3g} at t = {self.time[i]:.4f} s "
+                f"(sample {i}), below {threshold:g}"
+            )
+
+
+def reach_report(task: TaskSpace, q: np.ndarray, time: np.ndarray) -> ReachReport:
+    """σ_min of J along joint positions q (N, n)."""
+    sigma = np.array([np.linalg.svd(task.jacobian(qi), compute_uv=False).min() for qi in q])
+    return ReachReport(np.asarray(time), sigma, np.zeros(len(q)))
+
+
+def solve_ik(
+    task: TaskSpace,
+    target: np.ndarray,
+    q_start: np.ndarray,
+    *,
+    tolerance: float = 1e-10,
+    max_iterations: int = 100,
+    damping: float = 1e-8,
+) -> tuple[np.ndarray, float, int]:
+    """q with h(q) = target by damped least squares from q_start: (q, residual, iterations)."""
+    q = np.array(q_start, dtype=float)
+    residual = np.inf
+    for iteration in range(1, max_iterations + 1):
+        error = target - task.position(q)
+        residual = float(np.linalg.norm(error))
+        if residual < tolerance:
+            return q, residual, iteration
+        jac = task.jacobian(q)
+        step = jac.T @ np.linalg.solve(jac @ jac.T + damping * np.eye(task.dim), error)
+        q = q + step
+    return q, residual, max_iterations
+
+
+def joint_reference_from_task(
+    task: TaskSpace,
+    task_reference: Trajectory,
+    q_start: np.ndarray,
+    settings: TrialSettings,
+    *,
+    tolerance: float = 1e-9,
+    singularity_threshold: float = 1e-3,
+) -> tuple[SampledTrajectory, ReachReport]:
+    """A joint reference q_d(t) tracking X_d(t) exactly on the trial grid (see the module
+    docstring). Raises InverseKinematicsError naming the time where h(q) = X_d has no
+    solution (out of reach), TrajectoryError where J becomes near-singular."""
+    time = settings.time
+    x, xd, xdd = task_reference.evaluate(time)
+    n = task.robot.nv
+    q, v, a = (np.empty((len(time), n)) for _ in range(3))
+    sigma, residuals = np.empty(len(time)), np.empty(len(time))
+    current = np.asarray(q_start, dtype=float)
+    for i, t in enumerate(time):
+        current, residual, _ = solve_ik(task, x[i], current, tolerance=tolerance)
+        if residual > 1e3 * tolerance:
+            raise InverseKinematicsError(
+                f"inverse kinematics did not converge at t = {t:.4f} s (sample {i}): "
+                f"‖h(q) − X_d‖ = {residual:.3g} after 100 iterations; X_d = "
+                f"{np.round(x[i], 4).tolist()} is probably out of reach"
+            )
+        kin = task.kinematics(current, np.zeros(n))
+        jac = kin.jacobian
+        values = np.linalg.svd(jac, compute_uv=False)
+        sigma[i], residuals[i] = values.min(), residual
+        pinv = np.linalg.pinv(jac)
+        q[i], v[i] = current, pinv @ xd[i]
+        jdv = task.jacobian_dot_times_v(current, v[i])
+        a[i] = pinv @ (xdd[i] - jdv)
+    report = ReachReport(time, sigma, residuals)
+    report.check(singularity_threshold)
+    return SampledTrajectory(time, q, v, a), report
