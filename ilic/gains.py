@@ -120,14 +120,27 @@ def eq17_profile(
 
 # -- design ------------------------------------------------------------------------
 def model_based_gain(setup: Setup, gamma: float = 0.5) -> Callable[[np.ndarray], np.ndarray]:
-    """L(q) = γ R(q) J⁺(q) (M_m + M_E)⁻¹ (design b): on the nominal model
-    (I − A L) = (1 − γ) I, i.e. the task-space contraction is |1 − γ| everywhere."""
+    """L(q) = γ R(q) J⁺(q) (M_m + M_E)⁻¹ (design b, J⁺ Moore–Penrose): on the nominal model
+    (M_m + M_E) J R⁻¹ L = γ I_m, so the task-space contraction is |1 − γ| everywhere. On a
+    redundant arm R J⁺ keeps the update out of the null space's way (the alternative
+    γ pinv((M_m + M_E) J R⁻¹) also gives γ I_m but drove the Panda's null space 2.4 rad)."""
     if not 0 < gamma < 2:
         raise InputError(f"gamma must be in (0, 2) for |1 - gamma| < 1, got {gamma}")
+    task, env = setup.task, setup.environment
+    rows = list(task.axes)
 
     def gain(q: np.ndarray) -> np.ndarray:
-        a, _, _ = plant_matrices(setup, q)
-        return gamma * np.linalg.pinv(a)
+        robot = setup.robot
+        mass = pin.crba(robot.model, robot.data, q)
+        mass = np.triu(mass) + np.triu(mass, 1).T
+        x, jac, _ = task._full(q, None)
+        x, jac = x[rows], jac[rows]
+        target = setup.impedance.inertia
+        env_inertia = env.inertia(x, 0.0)
+        if env_inertia is not None:
+            target = target + env_inertia
+            mass = mass + jac.T @ env_inertia @ jac
+        return gamma * mass @ np.linalg.pinv(jac) @ np.linalg.inv(target)
 
     return gain
 
@@ -205,23 +218,32 @@ def robustness(
 
 
 def matched_pd_gains(setup: Setup, q: np.ndarray | None = None) -> FeedbackGains:
-    """PD gains matched to the target impedance (remedy c): K_p = M̄ J̄⁺M_m⁻¹K_m J̄,
-    K_v = M̄ J̄⁺M_m⁻¹C_m J̄ at q̄ (default mid-reference), symmetrised; for X = q this is
-    K_p = M̄ M_m⁻¹K_m, so the PD loop has the target's dynamics and m → w is ≈ −M_m M⁻¹."""
+    """PD gains matched to the target impedance (remedy c), at q̄ (default mid-reference).
+
+    With K_m = r_k M_m and C_m = r_c M_m (scalar ratios): K_p = r_k M̄, K_v = r_c M̄, so the
+    PD loop has the target's dynamics in every joint direction, null space included.
+    Otherwise K_p = M̄ J̄⁺M_m⁻¹K_m J̄ and K_v = M̄ J̄⁺M_m⁻¹C_m J̄, symmetrised (for X = q:
+    M̄ M_m⁻¹K_m), with, for a redundant arm, a null-space stiffness of the mean diagonal.
+    Either way m → w is then ≈ −M_m M⁻¹ (J = I), a constant (design note 2)."""
     ref = setup.joint_samples.position
     q_bar = ref[len(ref) // 2] if q is None else np.asarray(q, dtype=float)
     mass = setup.robot.mass_matrix(q_bar)
-    jac = setup.task.jacobian(q_bar)
     inverse_target = np.linalg.inv(setup.impedance.inertia)
+    ratio_k = setup.impedance.stiffness @ inverse_target
+    ratio_c = setup.impedance.damping @ inverse_target
+    eye = np.eye(setup.task.dim)
+    r_k, r_c = float(ratio_k[0, 0]), float(ratio_c[0, 0])
+    if np.allclose(ratio_k, r_k * eye) and np.allclose(ratio_c, r_c * eye):
+        return FeedbackGains(r_k * mass, r_c * mass)
+    jac = setup.task.jacobian(q_bar)
     pinv = np.linalg.pinv(jac)
 
     def matched(target_gain: np.ndarray) -> np.ndarray:
         gain = mass @ pinv @ inverse_target @ target_gain @ jac
         gain = 0.5 * (gain + gain.T)
         if jac.shape[0] < jac.shape[1]:  # keep the null space stiff enough to be PD
-            scale = np.trace(gain) / jac.shape[1]
             projector = np.eye(jac.shape[1]) - pinv @ jac
-            gain = gain + scale * projector.T @ projector
+            gain = gain + np.trace(gain) / jac.shape[1] * projector.T @ projector
         return gain
 
     return FeedbackGains(matched(setup.impedance.stiffness), matched(setup.impedance.damping))

@@ -54,22 +54,44 @@ def solve_ik(
     target: np.ndarray,
     q_start: np.ndarray,
     *,
+    posture: np.ndarray | None = None,
     tolerance: float = 1e-10,
     max_iterations: int = 100,
-    damping: float = 1e-8,
-) -> tuple[np.ndarray, float, int]:
-    """q with h(q) = target by damped least squares from q_start: (q, residual, iterations)."""
+) -> np.ndarray:
+    """q with h(q) = target by Gauss–Newton steps J⁺(X* − h(q)) from ``q_start``.
+
+    With more joints than task axes each step also moves q towards ``posture`` in the null
+    space of J (the solution nearest ``posture``). Raises InverseKinematicsError with the
+    residual if it does not converge, or if the solution leaves the joint limits."""
+    robot = task.robot
+    n = robot.nv
     q = np.array(q_start, dtype=float)
-    residual = np.inf
-    for iteration in range(1, max_iterations + 1):
+    error = np.full(task.dim, np.inf)
+    for _ in range(max_iterations):
         error = target - task.position(q)
-        residual = float(np.linalg.norm(error))
-        if residual < tolerance:
-            return q, residual, iteration
         jac = task.jacobian(q)
-        step = jac.T @ np.linalg.solve(jac @ jac.T + damping * np.eye(task.dim), error)
-        q = q + step
-    return q, residual, max_iterations
+        pinv = np.linalg.pinv(jac)
+        pull = np.zeros(n)
+        if posture is not None and task.dim < n:
+            pull = (np.eye(n) - pinv @ jac) @ (posture - q)
+        if np.linalg.norm(error) < tolerance and np.linalg.norm(pull) < tolerance:
+            break
+        q = q + pinv @ error + pull
+    else:
+        raise InverseKinematicsError(
+            f"inverse kinematics of {task.label} did not converge to X = "
+            f"{np.round(target, 5).tolist()}: residual {np.linalg.norm(error):.3g} after "
+            f"{max_iterations} iterations (out of reach?)"
+        )
+    outside = (q < robot.lower_limits) | (q > robot.upper_limits)
+    if np.any(outside):
+        j = int(np.argmax(outside))
+        raise InverseKinematicsError(
+            f"inverse kinematics of {task.label} at X = {np.round(target, 5).tolist()} puts "
+            f"{robot.joint_names[j]} at {q[j]:.4g}, outside its limits "
+            f"[{robot.lower_limits[j]:.4g}, {robot.upper_limits[j]:.4g}]"
+        )
+    return q
 
 
 def joint_reference_from_task(
@@ -91,13 +113,11 @@ def joint_reference_from_task(
     sigma, residuals = np.empty(len(time)), np.empty(len(time))
     current = np.asarray(q_start, dtype=float)
     for i, t in enumerate(time):
-        current, residual, _ = solve_ik(task, x[i], current, tolerance=tolerance)
-        if residual > 1e3 * tolerance:
-            raise InverseKinematicsError(
-                f"inverse kinematics did not converge at t = {t:.4f} s (sample {i}): "
-                f"‖h(q) − X_d‖ = {residual:.3g} after 100 iterations; X_d = "
-                f"{np.round(x[i], 4).tolist()} is probably out of reach"
-            )
+        try:
+            current = solve_ik(task, x[i], current, tolerance=tolerance)
+        except InverseKinematicsError as e:
+            raise InverseKinematicsError(f"reference at t = {t:.4f} s (sample {i}): {e}") from e
+        residual = float(np.linalg.norm(x[i] - task.position(current)))
         kin = task.kinematics(current, np.zeros(n))
         jac = kin.jacobian
         values = np.linalg.svd(jac, compute_uv=False)

@@ -199,6 +199,14 @@ def run_trial(
         w_measured = impedance_error(*_sensed_signals(setup, sensing, out["q"], task_out, trial))
     if noise is not None:  # eq. 46: ŵ_k = w_k + n_k
         w_measured = w_measured + noise
+    for name, values in (*task_out.items(), ("w", w), ("w_measured", w_measured)):
+        bad = ~np.isfinite(values)
+        if bad.any():
+            i = int(np.argwhere(bad)[0, 0])
+            raise DivergenceError(
+                f"trial {trial} diverged at t = {time[i]:.4f} s (sample {i} of {count}): "
+                f"{name} is not finite"
+            )
     return TrialRecord(
         time=time, m=m_k, w=w, w_measured=w_measured, contact=contact, **out, **task_out
     )

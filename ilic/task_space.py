@@ -233,8 +233,27 @@ class FramePose(TaskSpace):
         linear = pin.getFrameClassicalAcceleration(model, data, self.frame_id, _WORLD_ALIGNED)
         angular = pin.getFrameAcceleration(model, data, self.frame_id, _LOCAL).angular
         omega = jac_local[3:] @ v
-        rotational = jlog @ angular + pin.Hlog3(relative, omega) @ omega
+        rotational = jlog @ angular + _jlog3_dot_times(relative, x[3:], omega)
         return x, jac, np.concatenate([linear.linear, rotational])
+
+
+#: Below this |φ| [rad] pin.Hlog3 (pin 4.1) loses accuracy (~1e-6 at 1e-3 rad, NaN below
+#: ~1e-8 rad, e.g. at φ = 0 exactly); the series below is accurate to ~1e-10 there.
+_SMALL_ROTATION = 3e-3
+
+
+def _jlog3_dot_times(relative: np.ndarray, phi: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """(d/dt Jlog₃(R)) ω for Ṙ = R[ω]×: pin.Hlog3, or its series for small |φ|.
+
+    Jlog₃(φ) = I + ½[φ]× + [φ]×²/12 + O(|φ|⁴) and φ̇ = Jlog₃ ω, so
+    (d/dt Jlog₃) ω = ½[φ̇]×ω + ([φ̇]×[φ]× + [φ]×[φ̇]×)ω/12 + O(|φ|²|ω|²).
+    """
+    if np.linalg.norm(phi) >= _SMALL_ROTATION:
+        return pin.Hlog3(relative, omega) @ omega
+    cross = pin.skew(phi)  # [φ]× (np.cross is ~20x slower on 3-vectors)
+    phi_dot = omega + cross @ (0.5 * omega + cross @ omega / 12.0)
+    cross_dot = pin.skew(phi_dot)
+    return cross_dot @ (0.5 * omega + cross @ omega / 12.0) + cross @ (cross_dot @ omega) / 12.0
 
 
 def _forward(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray | None) -> None:

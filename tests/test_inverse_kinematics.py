@@ -40,7 +40,10 @@ def test_tracks_the_task_reference(panda) -> None:
 
 def test_out_of_reach_is_reported(panda) -> None:
     task, reference = hand_reference(panda, [2.0, 0.0, 0.0])
-    with pytest.raises(InverseKinematicsError, match=r"did not converge at t = 0\.\d+ s"):
+    with pytest.raises(
+        InverseKinematicsError,
+        match=r"reference at t = 0\.\d+ s \(sample \d+\): inverse kinematics",
+    ):
         joint_reference_from_task(task, reference, Q0, TrialSettings(200.0, 100))
 
 

@@ -129,3 +129,25 @@ def test_bad_input(panda: ilic.RobotModel) -> None:
         task.joint_torque(np.zeros(7), np.zeros(6))
     with pytest.raises(InputError, match=r"q must be finite"):
         task.position([np.nan] * 7)
+
+
+def test_pose_jacobian_dot_times_v_near_the_reference_rotation(ur5: ilic.RobotModel) -> None:
+    """|φ| → 0 (the frame at its reference orientation): pin.Hlog3 is NaN at φ = 0 and
+    inaccurate below ~2e-3 rad (pin 4.1); J̇q̇ must stay finite and equal d²/dt² h(q + t q̇)
+    (Richardson-extrapolated second differences; pin.Jlog3 is too noisy there for d/dt(J q̇))."""
+    rng = np.random.default_rng(7)
+    q0, v = random_state(ur5, rng)
+    data = ur5.model.createData()
+    pin.framesForwardKinematics(ur5.model, data, q0)
+    rotation = data.oMf[ur5.frame_id("tool0")].rotation.copy()
+    task = ilic.FramePose(ur5, "tool0", reference_rotation=rotation)
+
+    def second_difference(q: np.ndarray, h: float) -> np.ndarray:
+        return (task.position(q + h * v) - 2 * task.position(q) + task.position(q - h * v)) / h**2
+
+    for angle in (0.0, 1e-9, 1e-6, 1e-4, 2e-3, 5e-3):
+        q = q0 + angle * rng.normal(size=ur5.nv) / np.sqrt(ur5.nv)
+        jdv = task.jacobian_dot_times_v(q, v)
+        assert np.all(np.isfinite(jdv))
+        curve = (4 * second_difference(q, 5e-4) - second_difference(q, 1e-3)) / 3
+        np.testing.assert_allclose(jdv, curve, atol=2e-8)
