@@ -215,8 +215,14 @@ def check_gains(argv: Sequence[str]) -> int:
     parser.add_argument("--L", help="learning gain L (n×m)")
     parser.add_argument("--q-cutoff", default=None, help="Q-filter cutoff [Hz], or one per joint")
     parser.add_argument("--q-order", type=int, default=4, help="Q-filter order")
+    parser.add_argument("--norm", default="2", choices=["2", "1", "inf", "fro"],
+                        help="induced norm of eq. 17 (default 2, spectral)")  # fmt: skip
+    parser.add_argument("--trial", type=int, default=None,
+                        help="with a History --trajectory: use trial K's states")  # fmt: skip
+    parser.add_argument("--profile", default=None, help="write p(t) to this CSV file")
     args = parser.parse_args(argv)
     from ilic.gain_check import check_gains as run_check
+    from ilic.gain_check import write_profile
     from ilic.learning import LearningLaw, QFilter
 
     setup, paper_gain = _gain_setup(args)
@@ -232,9 +238,28 @@ def check_gains(argv: Sequence[str]) -> int:
         q_filter = QFilter(cutoffs if len(cutoffs) > 1 else cutoffs[0], order=args.q_order)
     law = LearningLaw(gain, q_filter)
     monotonic = args.paper or args.Kp is not None
-    result = run_check(setup, law, monotonic=monotonic)
+    record = None
+    if args.trial is not None:
+        if not args.trajectory.endswith(".npz"):
+            raise _BadInput("--trial needs a History (.npz) as --trajectory")
+        from ilic.records import History
+
+        history = History.load(args.trajectory)
+        record = history[args.trial]
+        if record.samples != setup.settings.samples:
+            raise _BadInput(f"trial {args.trial} has {record.samples} samples, the grid at "
+                            f"--fs {args.fs:g} Hz has {setup.settings.samples}")  # fmt: skip
+    order = {"2": 2, "1": 1, "inf": np.inf, "fro": "fro"}[args.norm]
+    result = run_check(setup, law, monotonic=monotonic, record=record, order=order)
+    if args.profile:
+        write_profile(args.profile, result.eq17)
     summary = result.summary(setup)
     summary["robot"], summary["task"] = setup.robot.name, setup.task.label
+    if q_filter is not None:
+        summary["q_filter_note"] = (
+            "eq. 17 ignores the Q-filter (it bounds the unfiltered L); the monotonic check "
+            "includes it, and frequencies it stops have a factor of 1 (not learned)"
+        )
     if args.paper:
         summary["paper_note"] = (
             "the paper's gains of eq. 63 are in controller units (D/A counts, encoder pulses), "
@@ -288,8 +313,9 @@ def _print_check(summary: dict[str, Any]) -> None:
     print(f"\nconfiguration at worst p: {[round(v, 4) for v in eq17['at_q']]}")
     if "note" in eq17:
         print(f"note: {eq17['note']}")
-    if "paper_note" in summary:
-        print(f"note: {summary['paper_note']}")
+    for key in ("q_filter_note", "paper_note"):
+        if key in summary:
+            print(f"note: {summary[key]}")
     print("\nverdict: " + ("gains hold" if summary["holds"] else "a condition FAILS"))
 
 

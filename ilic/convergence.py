@@ -225,8 +225,8 @@ class MonotonicityReport:
         return self.worst_factor <= 1.0 + self.tolerance
 
     def bad_band_hz(self) -> tuple[float, float] | None:
-        """(lowest, highest) frequency [Hz] where some segment has a factor ≥ 1."""
-        bad = np.flatnonzero((self.factor >= 1.0).any(axis=0))
+        """(lowest, highest) frequency [Hz] where some segment has a factor > 1 + tolerance."""
+        bad = np.flatnonzero((self.factor > 1.0 + self.tolerance).any(axis=0))
         if bad.size == 0:
             return None
         return float(self.frequencies_hz[bad[0]]), float(self.frequencies_hz[bad[-1]])

@@ -31,7 +31,7 @@ from ilic.gains import (
     with_gains,
 )
 from ilic.learning import LearningLaw, QFilter
-from ilic.records import History
+from ilic.records import History, TrialRecord
 from ilic.reference import SampledTrajectory
 from ilic.setup import Setup
 from ilic.task_space import TaskSpace
@@ -195,11 +195,28 @@ def _slowest_learned(report: MonotonicityReport) -> float:
     return float(learned.max()) if learned.size else float("nan")
 
 
-def check_gains(setup: Setup, law: LearningLaw, *, monotonic: bool = True) -> GainCheck:
-    """Eq. 17 along the reference and, with ``monotonic``, the monotonic-convergence check."""
-    profile = eq17_profile(setup, law)
-    report = monotonic_convergence(setup, law) if monotonic else None
+def check_gains(
+    setup: Setup,
+    law: LearningLaw,
+    *,
+    monotonic: bool = True,
+    record: TrialRecord | None = None,
+    order: float | str = 2,
+) -> GainCheck:
+    """Eq. 17 and, with ``monotonic``, the monotonic-convergence check, along the reference
+    or along a recorded trial's states; ``order`` is eq. 17's induced norm."""
+    profile = eq17_profile(setup, law, record, order=order)
+    report = monotonic_convergence(setup, law, record) if monotonic else None
     return GainCheck(profile, report)
+
+
+def write_profile(path: str | Path, profile: ContractionProfile) -> Path:
+    """p(t) as CSV: time, p (eq. 17, n×n), p_w (task-space), contact."""
+    path = Path(path)
+    table = np.column_stack([profile.time, profile.norm, profile.task_norm, profile.contact])
+    np.savetxt(path, table, delimiter=",", header="time,p,p_task,contact", comments="",
+               fmt=["%.6f", "%.9g", "%.9g", "%d"])  # fmt: skip
+    return path
 
 
 def design_gains(setup: Setup, *, gamma: float = 0.5) -> dict[str, Any]:

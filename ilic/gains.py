@@ -111,7 +111,10 @@ def eq17_profile(
     plants = np.empty((len(q_all), m, n))
     contact = np.zeros(len(q_all), dtype=bool)
     for i, q in enumerate(q_all):
-        plants[i], _, contact[i] = plant_matrices(setup, q, float(time[i]), robot)
+        try:
+            plants[i], _, contact[i] = plant_matrices(setup, q, float(time[i]), robot)
+        except InputError as e:
+            raise InputError(f"sample {i} (t = {time[i]:.4f} s): {e}") from e
     gains = law.gains_along(q_all, m)  # (N, n, m)
     norms = np.linalg.norm(np.eye(n) - gains @ plants, ord=order, axis=(1, 2))
     task_norms = np.linalg.norm(np.eye(m) - plants @ gains, ord=order, axis=(1, 2))

@@ -100,3 +100,22 @@ def test_trajectory_files(capsys, tmp_path) -> None:
     assert main(["check-gains", *TARGET, "--L", "0.3,0.03,0.01", "--trajectory", str(good),
                  "--json"]) == 0  # fmt: skip
     assert json.loads(capsys.readouterr().out)["eq17"]["holds"]
+
+
+def test_norms_profile_and_recorded_trial(capsys, tmp_path) -> None:
+    from ilic.experiments import tt3000_paper
+    from ilic.experiments.reproduction import run_reproduction
+
+    profile = tmp_path / "p.csv"
+    assert main(["check-gains", "--paper", "--norm", "1", "--profile", str(profile)]) == 1
+    table = np.loadtxt(profile, delimiter=",", skiprows=1)
+    assert table.shape == (3600, 4) and table[:, 1].max() > 1e3
+    capsys.readouterr()
+    out = tmp_path / "run"
+    run_reproduction(tt3000_paper(), 2, out, progress=False)
+    args = ["check-gains", *TARGET, "--L", "0.3,0.03,0.01", "--json",
+            "--trajectory", str(out / "history.npz")]  # fmt: skip
+    assert main([*args, "--trial", "1"]) == 0
+    assert json.loads(capsys.readouterr().out)["eq17"]["holds"]
+    assert main([*args, "--trial", "5"]) == 2
+    assert "trial 5 does not exist: the history has trials 0..1" in capsys.readouterr().err
