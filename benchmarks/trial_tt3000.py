@@ -33,8 +33,8 @@ def main() -> None:
     settings = setup.settings
     record = run_trial(setup)
     trial = best_of(3, lambda: run_trial(setup))
-    # RK4: 4 evaluations per substep, plus one at each sample for the record
-    evaluations = settings.samples * (4 * settings.substeps + 1)
+    # RK4: 4 evaluations per substep; the first stage reuses the record's evaluation
+    evaluations = settings.samples * 4 * settings.substeps
     model = setup.robot.model
     data = model.createData()
     q, v, tau = record.q[100], record.v[100], record.u[100]

@@ -18,6 +18,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from ilic import _validation as check
 from ilic.environment import CompliantSurface, FreeSpace
 from ilic.errors import DivergenceError, IlicError, InputError
 from ilic.learning import LearningLaw, new_history
@@ -32,9 +33,10 @@ def _check_batch(setups: Sequence[Setup]) -> None:
     first = setups[0]
     for b, setup in enumerate(setups):
         where = f"setups[{b}]"
-        if setup.robot.model.nv != first.robot.model.nv or setup.robot.name != first.robot.name:
+        if setup.robot is not first.robot:
             raise InputError(
-                f"{where} uses robot {setup.robot.name!r}, setups[0] {first.robot.name!r}"
+                f"{where} uses another RobotModel than setups[0] ({setup.robot.name!r}): a batch "
+                "is simulated on one model, so build every setup on the same RobotModel"
             )
         if setup.settings != first.settings:
             raise InputError(f"{where} has settings {setup.settings}, setups[0] {first.settings}")
@@ -69,9 +71,13 @@ def run_trials(
     pool = pin.ModelPool(first.robot.model, batch)
     m_all = np.zeros((batch, count, n))
     if feedforwards is not None:
+        if len(feedforwards) != batch:
+            raise InputError(
+                f"need one feedforward per setup: {batch} setups, {len(feedforwards)} feedforwards"
+            )
         for b, m in enumerate(feedforwards):
             if m is not None:
-                m_all[b] = np.asarray(m, dtype=float).reshape(count, n)
+                m_all[b] = check.samples(m, count, n, f"feedforwards[{b}]")
     kp = np.stack([s.gains.stiffness for s in setups])
     kv = np.stack([s.gains.damping for s in setups])
     q_ref = np.stack([s.joint_samples.position for s in setups])

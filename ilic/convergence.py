@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import signal
 
+from ilic import _validation as check
 from ilic.errors import InputError
 from ilic.learning import LearningLaw
 from ilic.records import TrialRecord
@@ -125,6 +126,7 @@ def linearize(
     """Linearise the sampled loop at ``segments`` instants along the reference (with
     :func:`nominal_feedforward`) or along a recorded trial's states and feedforward."""
     settings = setup.settings
+    check.positive(eps, "eps")
     if not isinstance(segments, int) or not 1 <= segments <= settings.samples - 1:
         raise InputError(
             f"segments must be an integer in 1..{settings.samples - 1}, got {segments!r}"
@@ -181,6 +183,10 @@ def q_filter_gain(law: LearningLaw, joints: int, frequencies_hz: np.ndarray, fs:
     for j, cutoff in enumerate(law.q_filter.cutoffs(joints)):
         if cutoff is None:
             continue
+        if cutoff >= fs / 2:
+            raise InputError(
+                f"cutoff_hz must be below the Nyquist frequency {fs / 2:g} Hz, got {cutoff}"
+            )
         sos = signal.butter(law.q_filter.order, cutoff, fs=fs, output="sos")
         _, response = signal.sosfreqz(sos, worN=np.asarray(frequencies_hz), fs=fs)
         gain[:, j] = np.abs(response) ** 2

@@ -208,6 +208,8 @@ def robustness(
     """Max p of eq. 17 when the true link masses differ by up to ±``error`` (uniform
     ±error on all links, and ``draws`` random per-link scalings in [1 − error, 1 + error]),
     on every ``stride``-th sample of the reference."""
+    if not 0 < error < 1:
+        raise InputError(f"error must be in (0, 1) (a fraction of each mass), got {error}")
     rng = np.random.default_rng(seed)
     n = setup.robot.nv
     cases = [np.full(n, 1 - error), np.full(n, 1 + error)]

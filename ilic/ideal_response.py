@@ -2,6 +2,7 @@
 environment (eqs. 21–22), the motion and force that learning should converge to.
 
 (M_m + M_E(X)) Ẍ = k_E(X, Ẋ, t) − C_m(Ẋ − Ẋ_d) − K_m(X − X_d),  F_e = −M_E Ẍ_e + k_E,
+(for the eq. 44 form of Remark 5 the right side gains M_m Ẍ_d − F_d),
 integrated from X_e(0) = X_d(0), Ẋ_e(0) = Ẋ_d(0) by scipy's DOP853 (an integrator
 independent of the trial simulator's RK4), evaluated at the sample times.
 """
@@ -37,9 +38,12 @@ def ideal_response(
     time = setup.settings.time
     x0, v0, _ = setup.task_reference_at(time[:1])
 
+    eq44 = setup.error_form == "eq44"
+    desired = setup.desired_force
+
     def coupled(t: float, state: np.ndarray):
         x, xd = state[:m], state[m:]
-        ref_x, ref_v, _ = setup.task_reference_at(np.array([t]))
+        ref_x, ref_v, ref_a = setup.task_reference_at(np.array([t]))
         env_inertia = env.inertia(x, t)
         total = impedance.inertia if env_inertia is None else impedance.inertia + env_inertia
         rhs = (
@@ -47,6 +51,10 @@ def ideal_response(
             - impedance.damping @ (xd - ref_v[0])
             - impedance.stiffness @ (x - ref_x[0])
         )
+        if eq44:  # Remark 5: M_m(Ẍ_d − Ẍ) + C_m(Ẋ_d − Ẋ) + K_m(X_d − X) = F_d − F
+            rhs = rhs + impedance.inertia @ ref_a[0]
+            if desired is not None:
+                rhs = rhs - np.array([np.interp(t, time, desired[:, j]) for j in range(m)])
         return np.linalg.solve(total, rhs), env_inertia
 
     def derivative(t: float, state: np.ndarray) -> np.ndarray:

@@ -30,7 +30,9 @@ class TargetImpedance:
     stiffness: np.ndarray
 
     def __post_init__(self) -> None:
-        size = np.atleast_1d(np.asarray(self.inertia, dtype=float)).shape[0]
+        size = np.atleast_1d(check.finite_array(self.inertia, "inertia (M_m)")).shape[0]
+        if size == 0:
+            raise InputError("inertia (M_m) must not be empty")
         inertia = check.symmetric_positive_definite(self.inertia, size, "inertia (M_m)")
         damping = check.square_matrix(self.damping, size, "damping (C_m)")
         stiffness = check.square_matrix(self.stiffness, size, "stiffness (K_m)")

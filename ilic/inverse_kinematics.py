@@ -1,9 +1,9 @@
 """Joint references for Cartesian tasks: inverse kinematics along a task trajectory, and
 the reach report that catches singularities and unreachable points before a trial runs.
 
-At each sample, h(q) = X_d(t) is solved by damped least squares (Levenberg–Marquardt
-steps J⁺ through Pinocchio's Jacobians), warm-started from the previous sample, so a
-redundant arm takes the minimum-norm motion; then q̇_d = J⁺Ẋ_d and
+At each sample, h(q) = X_d(t) is solved by Gauss–Newton steps J⁺(X_d − h(q)) through
+Pinocchio's Jacobians, warm-started from the previous sample, so a redundant arm takes the
+minimum-norm motion; then q̇_d = J⁺Ẋ_d and
 q̈_d = J⁺(Ẍ_d − J̇q̇_d) (eqs. 4, 25), exact rather than differenced.
 """
 

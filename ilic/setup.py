@@ -31,7 +31,7 @@ class FeedbackGains:
     damping: np.ndarray
 
     def __post_init__(self) -> None:
-        size = np.atleast_1d(np.asarray(self.stiffness, dtype=float)).shape[0]
+        size = np.atleast_1d(check.finite_array(self.stiffness, "Kp")).shape[0]
         object.__setattr__(
             self, "stiffness", check.symmetric_positive_definite(self.stiffness, size, "Kp")
         )
@@ -124,6 +124,11 @@ class Setup:
 
     def __post_init__(self) -> None:
         n, m = self.robot.nv, self.task.dim
+        tolerance = float(check.finite_array(self.initial_tolerance, "initial_tolerance"))
+        if tolerance < 0:
+            raise InputError(f"initial_tolerance must be >= 0, got {tolerance}")
+        if self.singularity_threshold is not None:
+            check.positive(self.singularity_threshold, "singularity_threshold")
         if self.task.robot is not self.robot:
             raise InputError("task space was built on a different RobotModel than setup.robot")
         if self.impedance.dim != m:

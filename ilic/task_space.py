@@ -206,8 +206,12 @@ class FramePose(TaskSpace):
             pin.framesForwardKinematics(model, data, robot.neutral())
             reference_rotation = data.oMf[self.frame_id].rotation.copy()
         rotation = check.finite_array(reference_rotation, "reference_rotation")
-        if rotation.shape != (3, 3) or not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-9):
-            raise InputError("reference_rotation must be a 3x3 rotation matrix")
+        if (
+            rotation.shape != (3, 3)
+            or not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-9)
+            or np.linalg.det(rotation) < 0
+        ):
+            raise InputError("reference_rotation must be a rotation matrix (RᵀR = I, det R = 1)")
         self.reference_rotation = rotation
         super().__init__(robot, axes)
 

@@ -70,6 +70,23 @@ def test_ideal_response_has_zero_impedance_error(tt3000) -> None:
     assert ideal.force[:, 0].max() > 10.0  # it does touch the plane
 
 
+def test_ideal_response_of_eq44(tt3000) -> None:
+    """Remark 5's form: w (eq. 44) = 0 along its own ideal response, with a desired force."""
+    from dataclasses import replace
+
+    surface = CompliantSurface([1.0, 0.0, 0.0], -0.02, 3000.0)
+    setup, _ = matched_setup(tt3000, samples=1200, environment=surface)
+    desired = np.zeros((1200, 3))
+    desired[:, 0] = 5.0 * np.sin(np.arange(1200) / 600.0)
+    setup = replace(setup, error_form="eq44", desired_force=desired)
+    ideal = ideal_response(setup)
+    ref = setup.task_samples
+    w = IMPEDANCE.error(ideal.position, ideal.velocity, ideal.acceleration, ideal.force,
+                        ref.position, ref.velocity, ref.acceleration, form="eq44",
+                        desired_force=desired)  # fmt: skip
+    assert np.abs(w).max() < 1e-6
+
+
 def test_learning_converges_to_ideal_response(tt3000, tmp_path) -> None:
     setup, law = matched_setup(tt3000, samples=900)
     ideal = ideal_response(setup)

@@ -73,9 +73,14 @@ def test_record_is_consistent(tt3000) -> None:
     for i in (0, 100, 599):
         expected = tt3000.forward_dynamics(record.q[i], record.v[i], record.u[i])
         np.testing.assert_allclose(record.a[i], expected, atol=1e-9)
-    w = IMPEDANCE.error(record.x, record.xd, record.xdd, record.force,
-                        ref.position, ref.velocity)  # fmt: skip
-    np.testing.assert_allclose(record.w, w)
+    # eq. 13 written out: w = −M_m Ẍ + C_m(Ẋ_d − Ẋ) + K_m(X_d − X) + F, diagonal targets
+    w = (
+        -np.array([50.0, 40.0, 40.0]) * record.xdd
+        + 200.0 * (ref.velocity - record.xd)
+        + np.array([800.0, 1000.0, 1000.0]) * (ref.position - record.x)
+        + record.force
+    )
+    np.testing.assert_allclose(record.w, w, rtol=1e-12, atol=1e-9)
 
 
 def test_contact_with_environment_inertia_is_eq27(tt3000) -> None:
@@ -133,3 +138,30 @@ def test_bad_input(tt3000) -> None:
         )
     with pytest.raises(TrajectoryError, match=r"joint2 is off by 0\.1"):
         make_setup(tt3000, initial_position=[0.0, 2.117, 1.885])
+
+
+def test_eq27_with_a_cartesian_task(panda) -> None:
+    """Environment inertia on a Cartesian task (J̇q̇ ≠ 0): the recorded q̈ and F satisfy
+    M q̈ + V = u + JᵀF with F = −M_E Ẍ + k_E and Ẍ = J q̈ + J̇q̇ (eqs. 2, 5, 6, 25)."""
+    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8])
+    task = ilic.FramePosition(panda, "panda_hand")
+    height = task.position(q0)[2]
+    waypoints = [[(0.0, v), (0.3, v + 0.1 * (j % 2))] for j, v in enumerate(q0)]
+    surface = CompliantSurface([0.0, 0.0, 1.0], height + 0.01, 2000.0, mass=3.0)
+    setup = Setup(
+        panda, task, TargetImpedance([2.0] * 3, [60.0] * 3, [1000.0] * 3),
+        FeedbackGains(400.0 * panda.mass_matrix(q0), 40.0 * panda.mass_matrix(q0)),
+        PiecewiseQuintic.from_waypoints(waypoints, 0.4), TrialSettings(500.0, 200), surface,
+    )  # fmt: skip
+    record = run_trial(setup)
+    assert record.contact.all()
+    for i in (0, 77, 199):
+        q, v, a = record.q[i], record.v[i], record.a[i]
+        kin = task.kinematics(q, v)
+        np.testing.assert_allclose(record.xdd[i], kin.jacobian @ a + kin.jacobian_dot_times_v,
+                                   atol=1e-9)  # fmt: skip
+        spring = np.array([0.0, 0.0, 2000.0 * (height + 0.01 - kin.position[2])])
+        np.testing.assert_allclose(record.force[i], spring - 3.0 * np.outer([0, 0, 1], [0, 0, 1])
+                                   @ record.xdd[i], atol=1e-9)  # fmt: skip
+        residual = panda.inverse_dynamics(q, v, a) - record.u[i] - kin.jacobian.T @ record.force[i]
+        assert np.abs(residual).max() < 1e-8

@@ -3,7 +3,7 @@ reference of eq. 61 at f_s = 244 Hz over T = 3600/f_s, a compliant plane along j
 
 The paper's gains of eq. 63 (K_p = diag(10, 10, 250), K_v = diag(12, 12, 100),
 L = diag(2, 2, 60)) are in the controller's units, not SI: on the SI model they
-violate eq. 17 by about four orders of magnitude (:func:`paper_gains`). The gains
+violate eq. 17 by about four orders of magnitude (:func:`paper_gains_setup`). The gains
 used here are designed for the SI model:
 
 - joints 2 and 3 (no gravity): PD gains matched to the target, K_p = M̄ M_m⁻¹K_m,
