@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -135,7 +136,9 @@ def _print_reproduction(summary: dict[str, Any]) -> None:
         + ", ".join(f"{a} {r:.3g}x" for a, r in zip(axes, summary["w_reduction"], strict=True))
     )
     print(f"ideal peak force F_e = {summary['ideal_peak_force']:.4g} N")
-    print(f"\nwrote {summary['history']}, figures and summary.json in {summary['out']}")
+    print(
+        f"\nwrote {summary['history']}, figures, trials.html and summary.json in {summary['out']}"
+    )
 
 
 # -- check-gains / design-gains ----------------------------------------------------
@@ -234,7 +237,13 @@ def check_gains(argv: Sequence[str]) -> int:
         gain = _parse_gain(args.L, setup.robot.nv, setup.task.dim)
     q_filter = None
     if args.q_cutoff:
-        cutoffs = tuple(None if c in ("none", "-") else float(c) for c in args.q_cutoff.split(","))
+        cutoffs = tuple(_parse_cutoffs(args.q_cutoff))
+        nyquist_hz = 0.5 * setup.settings.sampling_rate
+        if any(c is not None and c >= nyquist_hz for c in cutoffs):
+            raise _BadInput(
+                f"--q-cutoff must be below the Nyquist frequency {nyquist_hz:g} Hz, "
+                f"got {args.q_cutoff}"
+            )
         q_filter = QFilter(cutoffs if len(cutoffs) > 1 else cutoffs[0], order=args.q_order)
     law = LearningLaw(gain, q_filter)
     monotonic = args.paper or args.Kp is not None
@@ -309,7 +318,9 @@ def _print_check(summary: dict[str, Any]) -> None:
         band = mono["growth_band_hz"]
         if band:
             print(f"  errors grow between {band[0]:.3g} and {band[1]:.3g} Hz")
-        print(f"  slowest learned decay per trial: {mono['slowest_learned_factor']:.4g}")
+        slowest = mono["slowest_learned_factor"]
+        if np.isfinite(slowest):
+            print(f"  slowest learned decay per trial: {slowest:.4g}")
     print(f"\nconfiguration at worst p: {[round(v, 4) for v in eq17['at_q']]}")
     if "note" in eq17:
         print(f"note: {eq17['note']}")
@@ -330,15 +341,15 @@ def design_gains(argv: Sequence[str]) -> int:
     if args.Kp is None and not args.paper:
         raise _BadInput("--Kp and --Kv are needed to design for monotonic convergence")
     design = run_design(setup, gamma=args.gamma)
-    base = " ".join(a for a in argv if a != "--json")
     best = design["proposals"]["constant_L"]
     if design["monotonic"]:
-        design["check_command"] = f"ilic check-gains {base} --L '{best['L']}'"
+        kept = _without(list(argv), ("--gamma", "--json"))
+        design["check_command"] = shlex.join(["ilic", "check-gains", *kept, "--L", best["L"]])
     elif "matched_pd" in design["remedies"]:
         r = design["remedies"]["matched_pd"]
-        stripped = _without(list(argv), ("--Kp", "--Kv", "--json"))
-        gains = f"--Kp '{r['Kp']}' --Kv '{r['Kv']}' --L '{r['L']}'"
-        design["check_command"] = f"ilic check-gains {' '.join(stripped)} {gains}"
+        kept = _without(list(argv), ("--Kp", "--Kv", "--gamma", "--json"))
+        gains = ["--Kp", r["Kp"], "--Kv", r["Kv"], "--L", r["L"]]
+        design["check_command"] = shlex.join(["ilic", "check-gains", *kept, *gains])
     if args.json:
         print(json.dumps(design, indent=2))
         return EXIT_OK
@@ -358,16 +369,26 @@ def design_gains(argv: Sequence[str]) -> int:
 
 
 def _without(argv: list[str], options: tuple[str, ...]) -> list[str]:
+    """argv without the given options (and their values; ``--json`` has none)."""
     out, skip = [], False
     for arg in argv:
         if skip:
             skip = False
             continue
-        if arg in options:
-            skip = arg != "--json"
+        name = arg.split("=", 1)[0]
+        if name in options:
+            skip = name != "--json" and "=" not in arg
             continue
         out.append(arg)
     return out
+
+
+def _parse_cutoffs(text: str) -> list[float | None]:
+    """``--q-cutoff`` text: one cutoff [Hz], or one per joint with ``none`` for unfiltered."""
+    try:
+        return [None if c.strip() in ("none", "-") else float(c) for c in text.split(",")]
+    except ValueError:
+        raise _BadInput(f"--q-cutoff: cannot read {text!r} (Hz, or per joint, 'none')") from None
 
 
 # -- learning from logged trials ---------------------------------------------------
@@ -393,8 +414,10 @@ def learn_init(argv: Sequence[str]) -> int:
         gain = paper_gain if args.L is None else _parse_gain(args.L, setup.robot.nv, setup.task.dim)
         spec = {"kind": "constant", "L": np.asarray(gain).tolist()}
     if args.q_cutoff:
-        spec["q_cutoff_hz"] = [None if c in ("none", "-") else float(c)
-                               for c in args.q_cutoff.split(",")]  # fmt: skip
+        spec["q_cutoff_hz"] = _parse_cutoffs(args.q_cutoff)
+        nyquist_hz = 0.5 * setup.settings.sampling_rate
+        if any(c is not None and not 0 < c < nyquist_hz for c in spec["q_cutoff_hz"]):
+            raise _BadInput(f"--q-cutoff must lie in (0, {nyquist_hz:g}) Hz, got {args.q_cutoff}")
         spec["q_order"] = args.q_order
     nyquist = 0.5 * setup.settings.sampling_rate
     if not 1.0 / setup.settings.duration <= args.cutoff <= nyquist:
@@ -457,6 +480,101 @@ def learn_status(argv: Sequence[str]) -> int:
     return EXIT_OK
 
 
+# -- view ------------------------------------------------------------------------
+def view(argv: Sequence[str]) -> int:
+    """``ilic view HISTORY``: watch trials in a browser (a Meshcat server, or one HTML file)."""
+    parser = _Parser(prog="ilic view", description=view.__doc__)
+    parser.add_argument("history", help="a history file, e.g. out/tt3000/history.npz")
+    parser.add_argument("--trials", help="trials to show, e.g. 0,5,-1 (default: all, or "
+                        "the first and the last side by side)")  # fmt: skip
+    parser.add_argument("--side-by-side", action="store_true",
+                        help="play the trials at once, on arms next to each other")  # fmt: skip
+    parser.add_argument(
+        "--ghost",
+        choices=["auto", "ideal", "reference", "none"],
+        default="auto",
+        help="translucent ghost of X_e or of the reference (default auto)",
+    )
+    parser.add_argument("--robot", help="the robot (name or URDF) if not the history's own")
+    parser.add_argument("--frame", help="frame of the force arrow and paths")
+    parser.add_argument("--fps", type=float, default=30.0, help="display rate [Hz] (default 30)")
+    parser.add_argument("--html", help="write one self-contained offline HTML file instead")
+    parser.add_argument("--port", type=int, help="web port (default: the first free from 7000)")
+    parser.add_argument("--open", action="store_true", help="open it in the web browser")
+    parser.add_argument("--json", action="store_true", help="print JSON")
+    args = parser.parse_args(argv)
+    trials = None
+    if args.trials:
+        try:
+            trials = [int(k) for k in args.trials.split(",")]
+        except ValueError:
+            raise _BadInput(
+                f"--trials must be comma-separated trial numbers (e.g. 0,5,-1), got {args.trials!r}"
+            ) from None
+    if args.html and Path(args.html).resolve() == Path(args.history).resolve():
+        raise _BadInput(f"--html {args.html} is the history itself; choose another file")
+    if args.port is not None and not 1 <= args.port <= 65535:
+        raise _BadInput(f"--port must be in 1..65535, got {args.port}")
+    import signal
+    import time
+    import webbrowser
+
+    from ilic import visualization
+
+    layout = "side-by-side" if args.side_by_side else "sequence"
+    scene = visualization.animate(
+        args.history,
+        trials,
+        layout=layout,
+        ghost=args.ghost,
+        fps=args.fps,
+        robot=args.robot,
+        contact_frame=args.frame,
+    )
+    stats = scene.stats
+    summary = {"history": args.history, "robot": scene.info["robot"], **stats}
+    shown = ", ".join(str(k) for k in stats["trials"])
+    what = (
+        f"{summary['robot']}, trials {shown} "
+        + ("one after another" if layout == "sequence" else "side by side")
+        + f", {scene.info['trial_duration']:.2f} s each at {stats['sampling_rate']:g} Hz, shown "
+        f"at {stats['display_fps']:.3g} fps ({stats['frames_per_trial']} of "
+        f"{stats['samples_per_trial']} samples)"
+    )
+    if args.html:
+        path = scene.save_html(args.html)
+        summary.update(html=str(path), bytes=path.stat().st_size)
+        if args.json:
+            print(json.dumps(summary, indent=2))
+        else:
+            print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB): {what}; it plays offline")
+        if args.open:
+            webbrowser.open(path.resolve().as_uri())
+        return EXIT_OK
+    server = scene.serve(args.port, open_browser=args.open)
+
+    def stop(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    try:
+        summary.update(url=server.url)
+        if args.json:
+            print(json.dumps(summary, indent=2), flush=True)
+        else:
+            print(f"Meshcat viewer at {server.url}  ({what}); Ctrl-C stops it", flush=True)
+        while server.running:
+            time.sleep(0.2)
+        print("error: the Meshcat server stopped", file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        print("viewer stopped", file=sys.stderr)
+        return EXIT_OK
+    finally:
+        server.close()
+        signal.signal(signal.SIGTERM, previous)
+
+
 COMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
     "robot-info": robot_info,
     "reproduce": reproduce,
@@ -465,6 +583,7 @@ COMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
     "learn-init": learn_init,
     "learn-step": learn_step,
     "learn-status": learn_status,
+    "view": view,
 }
 
 

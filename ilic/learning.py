@@ -12,6 +12,7 @@ from numpy.typing import ArrayLike
 from scipy import signal
 
 from ilic import _validation as check
+from ilic.environment import CompliantSurface
 from ilic.errors import IlicError, InputError
 from ilic.records import History, TrialRecord
 from ilic.setup import Setup
@@ -33,12 +34,13 @@ class QFilter:
     order: int = 4
 
     def __post_init__(self) -> None:
-        values = self.cutoff_hz if isinstance(self.cutoff_hz, tuple | list) else (self.cutoff_hz,)
+        per_joint = isinstance(self.cutoff_hz, tuple | list)
+        values = self.cutoff_hz if per_joint else (self.cutoff_hz,)
         cutoffs = tuple(
             None if c is None or c == float("inf") else check.positive(c, "cutoff_hz", "Hz")
             for c in values
         )
-        object.__setattr__(self, "cutoff_hz", cutoffs if len(cutoffs) > 1 else cutoffs[0])
+        object.__setattr__(self, "cutoff_hz", cutoffs if per_joint else cutoffs[0])
         if not isinstance(self.order, int) or self.order < 1:
             raise InputError(f"order must be an integer >= 1, got {self.order!r}")
 
@@ -138,7 +140,23 @@ def setup_metadata(setup: Setup) -> dict[str, Any]:
         "substeps": settings.substeps,
         "error_form": setup.error_form,
         "environment": repr(setup.environment),
+        "environment_spec": describe_environment(setup.environment),
     }
+
+
+def describe_environment(environment: Any) -> dict[str, Any]:
+    """JSON-serialisable description of an environment (what a viewer needs to draw it):
+    a CompliantSurface's plane and parameters, else just its type."""
+    if isinstance(environment, CompliantSurface):
+        return {
+            "type": "CompliantSurface",
+            "normal": environment.normal.tolist(),
+            "offset": environment.offset,
+            "stiffness": environment.stiffness,
+            "damping": environment.damping,
+            "mass": environment.mass,
+        }
+    return {"type": type(environment).__name__}
 
 
 def new_history(setup: Setup, law: LearningLaw, ideal: Any | None = None) -> History:
@@ -184,6 +202,7 @@ def learn(
         m_k = np.zeros((setup.settings.samples, setup.robot.nv))
     else:
         m_k = check.samples(feedforward, setup.settings.samples, setup.robot.nv, "feedforward")
+    history.failure = None  # a continuation starts afresh
     start = len(history)
     bar = _progress(trials, progress)
     try:

@@ -135,6 +135,9 @@ class History:
         try:
             with os.fdopen(handle, "wb") as stream:
                 np.savez(stream, **arrays)
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(temporary, 0o666 & ~umask)  # mkstemp makes 0600; a history is no secret
             os.replace(temporary, path)
         except BaseException:
             Path(temporary).unlink(missing_ok=True)

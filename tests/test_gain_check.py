@@ -45,7 +45,7 @@ def test_design_note_case_fails_monotonic_only(capsys) -> None:
 
 
 def test_design_then_check_then_learn(capsys) -> None:
-    assert main(["design-gains", *TARGET, *STIFF_PD, "--json"]) == 0
+    assert main(["design-gains", *TARGET, *STIFF_PD, "--gamma", "0.4", "--json"]) == 0
     design = json.loads(capsys.readouterr().out)
     command = shlex.split(design["check_command"])
     assert command[:2] == ["ilic", "check-gains"]
@@ -76,6 +76,8 @@ def test_design_then_check_then_learn(capsys) -> None:
         (["--L", "1,1,1", "--robot", "nobot"], "unknown robot 'nobot'"),
         (["--L", "1,1,1", "--task", "frame:hand"], "robot 'tt3000' has no frame 'hand'"),
         (["--L", "1,1,1", "--environment", "wall"], "environment must be 'none' or 'plane:"),
+        (["--L", "1,1,1", "--q-cutoff", "abc"], "--q-cutoff: cannot read 'abc'"),
+        (["--L", "1,1,1", "--q-cutoff", "200"], "below the Nyquist frequency 122 Hz"),
     ],
 )
 def test_bad_input_exits_2(capsys, argv, message) -> None:

@@ -17,7 +17,8 @@ from ilic.plots import paper_figures
 def run_reproduction(
     experiment: Experiment, trials: int, out: Path, *, progress: bool = True
 ) -> dict[str, Any]:
-    """Learn for ``trials`` trials, save history.npz, the figures and summary.json in ``out``."""
+    """Learn for ``trials`` trials, save history.npz, the figures, trials.html (every trial in
+    the browser, :mod:`ilic.visualization`) and summary.json in ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     setup, law = experiment.setup, experiment.law
     ideal = experiment.ideal()
@@ -25,8 +26,12 @@ def run_reproduction(
     history = new_history(setup, law, ideal)
     history = learn(setup, law, trials, path=history_file, history=history, progress=progress)
     figures = paper_figures(history, out)
+    from ilic.visualization import export_html  # meshcat: imported only when needed
+
+    viewer = export_html(history, out / "trials.html")
     summary = summarise(experiment, history, ideal)
-    summary.update(out=str(out), history=str(history_file), figures=[str(p) for p in figures])
+    summary.update(out=str(out), history=str(history_file), figures=[str(p) for p in figures],
+                   viewer=str(viewer))  # fmt: skip
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
 
