@@ -1,6 +1,6 @@
 """Learn the paper's TT3000 experiment (Section 5) from Python and print the convergence.
 
-    python examples/tt3000_learning.py [trials]
+python examples/tt3000_learning.py [trials]
 """
 
 from __future__ import annotations

@@ -457,9 +457,7 @@ class Sensing:
         """The reproducible generator of trial ``trial``."""
         return np.random.default_rng([self.seed, trial])
 
-    def derivatives(
-        self, x: np.ndarray, dt: float
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def derivatives(self, x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(X, Ẋ, Ẍ) estimated off-line from sampled positions x (N, m)."""
         if self.differentiation == "central":
             xd, xdd = central_differences(x, dt)

@@ -72,11 +72,17 @@ class ArmInContact:
         return qdd, x, xd, xdd, force, contact
 
     def hold(
-        self, q: np.ndarray, v: np.ndarray, torque: np.ndarray, time: float,
-        qdd: np.ndarray, h: float, substeps: int,
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        torque: np.ndarray,
+        time: float,
+        qdd: np.ndarray,
+        h: float,
+        substeps: int,
     ) -> tuple[np.ndarray, np.ndarray]:
         """(q, q̇) one sample later under a held torque: ``substeps`` RK4 steps of size h;
-        ``qdd`` is q̈ at the start (already known from the record)."""  # fmt: skip
+        ``qdd`` is q̈ at the start (already known from the record)."""
         a1 = qdd
         for step in range(substeps):
             ts = time + step * h
