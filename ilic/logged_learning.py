@@ -20,7 +20,6 @@ from __future__ import annotations
 import csv
 import json
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,6 +30,7 @@ from ilic.errors import HistoryError, IlicError, InputError
 from ilic.gains import model_based_gain
 from ilic.impedance import TargetImpedance
 from ilic.learning import LearningLaw, QFilter
+from ilic.records import save_npz_atomically
 from ilic.robot import RobotModel, load_robot
 from ilic.sensing import fft_derivatives
 from ilic.setup import Setup
@@ -289,19 +289,7 @@ class Learner:
             **self.reference,
             "state.json": np.frombuffer(json.dumps(info).encode(), dtype=np.uint8),
         }
-        path.parent.mkdir(parents=True, exist_ok=True)
-        handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-        try:
-            with os.fdopen(handle, "wb") as stream:
-                np.savez(stream, **arrays)
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(temporary, 0o666 & ~umask)  # mkstemp makes 0600; a history is no secret
-            os.replace(temporary, path)
-        except BaseException:
-            Path(temporary).unlink(missing_ok=True)
-            raise
-        return path
+        return save_npz_atomically(path, arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Learner:

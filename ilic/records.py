@@ -66,6 +66,25 @@ def norms(signal: np.ndarray, time: np.ndarray, kind: NormKind = "sup", alpha: f
     raise InputError(f"norm kind must be 'sup', 'rms' or 'alpha', got {kind!r}")
 
 
+def save_npz_atomically(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> Path:
+    """np.savez to a temporary file beside ``path``, then rename: a reader never sees a
+    half-written file, and a failure leaves any previous file untouched."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(handle, "wb") as stream:
+            np.savez(stream, **arrays)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(temporary, 0o666 & ~umask)  # mkstemp makes 0600; these files are no secret
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+    return path
+
+
 class History:
     """The trials of a learning run, in order, with the run's description.
 
@@ -130,19 +149,7 @@ class History:
         info = {"metadata": self.metadata, "trials": len(self), "failure": self.failure,
                 "format": "ilic-history-1"}  # fmt: skip
         arrays["metadata.json"] = np.frombuffer(json.dumps(info).encode(), dtype=np.uint8)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-        try:
-            with os.fdopen(handle, "wb") as stream:
-                np.savez(stream, **arrays)
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(temporary, 0o666 & ~umask)  # mkstemp makes 0600; a history is no secret
-            os.replace(temporary, path)
-        except BaseException:
-            Path(temporary).unlink(missing_ok=True)
-            raise
-        return path
+        return save_npz_atomically(path, arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> History:
