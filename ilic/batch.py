@@ -111,8 +111,10 @@ def run_trials(
         push = np.where(depth > 0, np.maximum(push, 0.0), 0.0)
         return push[:, None] * normal
 
-    def acceleration(q: np.ndarray, v: np.ndarray, torque: np.ndarray) -> np.ndarray:
-        drive = torque + contact_force(q, v)
+    def acceleration(
+        q: np.ndarray, v: np.ndarray, torque: np.ndarray, force: np.ndarray | None = None
+    ) -> np.ndarray:
+        drive = torque + (contact_force(q, v) if force is None else force)
         return pin.abaInParallel(threads, pool, q.T.copy(), v.T.copy(), drive.T.copy()).T
 
     out = {k: np.empty((batch, count, n)) for k in ("q", "v", "a", "u", "force")}
@@ -124,9 +126,10 @@ def run_trials(
             + m_all[:, i]
         )
         torque = u - disturbance[:, i]
-        a1 = acceleration(q, v, torque)
+        force = contact_force(q, v)
+        a1 = acceleration(q, v, torque, force)
         out["q"][:, i], out["v"][:, i], out["a"][:, i], out["u"][:, i] = q, v, a1, u
-        out["force"][:, i] = contact_force(q, v)
+        out["force"][:, i] = force
         if i == count - 1:
             break
         for step in range(settings.substeps):

@@ -165,7 +165,7 @@ def _gain_parser(prog: str, description: str) -> _Parser:
 
 def _gain_setup(args: argparse.Namespace):
     """Setup from the command line (``--paper``: the TT3000 experiment with eq. 63 gains)."""
-    from ilic.experiments.tt3000 import PAPER_KP, PAPER_KV, PAPER_L, tt3000_paper
+    from ilic.experiments.tt3000 import paper_gains_setup, tt3000_paper
     from ilic.gain_check import load_trajectory, parse_environment, parse_matrix
     from ilic.impedance import TargetImpedance
     from ilic.reference import paper_reference
@@ -175,8 +175,8 @@ def _gain_setup(args: argparse.Namespace):
 
     if args.paper:
         experiment = tt3000_paper()
-        setup = Setup(**{**vars_of(experiment.setup), "gains": FeedbackGains(PAPER_KP, PAPER_KV)})
-        return setup, PAPER_L
+        setup, law = paper_gains_setup(experiment)
+        return setup, law.gain
     robot = load_robot(args.robot, locked_joints=[j for j in args.lock.split(",") if j])
     task = make_task_space(robot, args.task)
     for name in ("Mm", "Cm", "Km"):
@@ -203,13 +203,6 @@ def _gain_setup(args: argparse.Namespace):
     settings = TrialSettings(args.fs, samples)
     setup = Setup(robot, task, impedance, FeedbackGains(kp, kv), reference, settings, environment)
     return setup, None
-
-
-def vars_of(setup) -> dict[str, Any]:
-    """A frozen dataclass's fields as keyword arguments."""
-    from dataclasses import fields
-
-    return {f.name: getattr(setup, f.name) for f in fields(setup)}
 
 
 def check_gains(argv: Sequence[str]) -> int:
@@ -285,9 +278,7 @@ def check_gains(argv: Sequence[str]) -> int:
 def _parse_gain(text: str, n: int, m: int) -> np.ndarray:
     from ilic.gain_check import parse_matrix
 
-    if n == m or ";" not in text and len(text.split(",")) in (1, min(n, m)):
-        return parse_matrix(text, n, "--L") if n == m else _rectangular(text, n, m)
-    return _rectangular(text, n, m)
+    return parse_matrix(text, n, "--L") if n == m else _rectangular(text, n, m)
 
 
 def _rectangular(text: str, n: int, m: int) -> np.ndarray:

@@ -117,15 +117,13 @@ def joint_reference_from_task(
             current = solve_ik(task, x[i], current, tolerance=tolerance)
         except InverseKinematicsError as e:
             raise InverseKinematicsError(f"reference at t = {t:.4f} s (sample {i}): {e}") from e
-        residual = float(np.linalg.norm(x[i] - task.position(current)))
-        kin = task.kinematics(current, np.zeros(n))
-        jac = kin.jacobian
-        values = np.linalg.svd(jac, compute_uv=False)
-        sigma[i], residuals[i] = values.min(), residual
+        jac = task.jacobian(current)
         pinv = np.linalg.pinv(jac)
         q[i], v[i] = current, pinv @ xd[i]
-        jdv = task.jacobian_dot_times_v(current, v[i])
-        a[i] = pinv @ (xdd[i] - jdv)
+        kin = task.kinematics(current, v[i])  # X and J̇q̇ at the solved state
+        sigma[i] = np.linalg.svd(jac, compute_uv=False).min()
+        residuals[i] = np.linalg.norm(x[i] - kin.position)
+        a[i] = pinv @ (xdd[i] - kin.jacobian_dot_times_v)
     report = ReachReport(time, sigma, residuals)
     report.check(singularity_threshold)
     return SampledTrajectory(time, q, v, a), report

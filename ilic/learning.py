@@ -102,13 +102,17 @@ class LearningLaw:
             return np.broadcast_to(self.gain_at(q[0], n, m), (count, n, m))
         return np.stack([self.gain_at(q[i], n, m) for i in range(count)])
 
+    def step(self, q: np.ndarray, w: np.ndarray, m: np.ndarray, sampling_rate: float) -> np.ndarray:
+        """m_{k+1} = m_k + Q[L(q_k) w_k] (eq. 16) from sampled q (N, n), w (N, m), m_k (N, n)."""
+        gains = self.gains_along(q, w.shape[1])
+        update = np.einsum("inm,im->in", gains, w)
+        if self.q_filter is not None:
+            update = self.q_filter.apply(update, sampling_rate)
+        return m + update
+
     def update(self, record: TrialRecord, sampling_rate: float) -> np.ndarray:
         """m_{k+1} from a trial's record (uses ``w_measured``, eq. 46 when noisy)."""
-        gains = self.gains_along(record.q, record.w_measured.shape[1])
-        step = np.einsum("inm,im->in", gains, record.w_measured)
-        if self.q_filter is not None:
-            step = self.q_filter.apply(step, sampling_rate)
-        return record.m + step
+        return self.step(record.q, record.w_measured, record.m, sampling_rate)
 
     def describe(self) -> dict[str, Any]:
         """JSON-serialisable description for a history's metadata."""

@@ -203,24 +203,21 @@ class Learner:
     # -- one step ---------------------------------------------------------------------
     def impedance_error(
         self, log: TrialLog, *, resample: bool = False
-    ) -> tuple[np.ndarray, TrialLog]:
-        """w_k (eq. 13) of a logged trial on the learner's grid."""
+    ) -> tuple[np.ndarray, np.ndarray, TrialLog]:
+        """(w_k of eq. 13, X_k = h(q) as logged, the log on the learner's grid)."""
         log = self._on_grid(log, resample)
         x = np.stack([self.task.position(q) for q in log.q])
-        x, xd, xdd = fft_derivatives(x, 1.0 / self.sampling_rate, self.derivative_cutoff_hz)
+        x_f, xd, xdd = fft_derivatives(x, 1.0 / self.sampling_rate, self.derivative_cutoff_hz)
         ref = self.reference
-        w = self.impedance.error(x, xd, xdd, log.force, ref["x_ref"], ref["xd_ref"], ref["xdd_ref"])
-        return w, log
+        w = self.impedance.error(
+            x_f, xd, xdd, log.force, ref["x_ref"], ref["xd_ref"], ref["xdd_ref"]
+        )
+        return w, x, log
 
     def step(self, log: TrialLog, *, resample: bool = False) -> np.ndarray:
         """m_{k+1} = m_k + Q[L(q_k) w_k] from a logged trial; updates the learner in memory."""
-        w, log = self.impedance_error(log, resample=resample)
-        gains = self.law.gains_along(log.q, self.task.dim)
-        update = np.einsum("inm,im->in", gains, w)
-        if self.law.q_filter is not None:
-            update = self.law.q_filter.apply(update, self.sampling_rate)
-        following = self.feedforward + update
-        x = np.stack([self.task.position(q) for q in log.q])
+        w, x, log = self.impedance_error(log, resample=resample)
+        following = self.law.step(log.q, w, self.feedforward, self.sampling_rate)
         self.norms["sup_w"].append(np.abs(w).max(axis=0).tolist())
         self.norms["rms_w"].append(np.sqrt((w**2).mean(axis=0)).tolist())
         self.norms["sup_reference_error"].append(

@@ -105,11 +105,13 @@ def test_failed_step_keeps_state(sensed, tmp_path) -> None:
     setup, _, spec = sensed
     state = tmp_path / "learner.npz"
     Learner.from_setup(setup, spec, CUTOFF).save(state)
-    before = state.read_bytes()
     learner = Learner.load(state)
+    before = learner.feedforward.copy()
+    # a log that reads but fails on the grid check, after its impedance error was due
     with pytest.raises(LogError):
         learner.step(TrialLog(np.arange(10.0), np.zeros((10, 3)), np.zeros((10, 3))))
-    assert state.read_bytes() == before
+    assert learner.trials == 0 and learner.norms["sup_w"] == []
+    np.testing.assert_array_equal(learner.feedforward, before)  # nothing half-applied
     with pytest.raises(HistoryError, match="learner state is for robot 'tt3000', not 'panda'"):
         learner.check_matches(robot_name="panda")
     with pytest.raises(HistoryError, match="learner state not found"):

@@ -52,6 +52,7 @@ from scipy import linalg
 
 from ilic.environment import CompliantSurface
 from ilic.errors import InputError, InverseKinematicsError
+from ilic.experiments.summary import learning_summary
 from ilic.experiments.tt3000 import Experiment
 from ilic.gains import eq17_profile, matched_pd_gains, model_based_gain
 from ilic.ideal_response import IdealResponse
@@ -200,38 +201,14 @@ def summarise(experiment: Experiment, history: History, ideal: IdealResponse) ->
     """Per trial: sup|w|, sup|X_d − X_k|, sup|X_e − X_k| per axis, peak contact force and
     sup|F_e − F_k| on the normal, null-space deviation; and the design's figures."""
     setup = experiment.setup
-    sup_w = history.error_norms("w", "sup")
-    sup_ref = history.error_norms("reference_error", "sup")
-    sup_ideal = history.error_norms("ideal_error", "sup")
-    forces = history.stacked("force")[:, :, CONTACT_AXIS]
+    summary = learning_summary(experiment, history, ideal, CONTACT_AXIS)
     null = null_space_deviation(setup, history)
-    ideal_force = ideal.force[:, CONTACT_AXIS]
-    rows = [
-        {
-            "trial": k,
-            "sup_w": sup_w[k].tolist(),
-            "sup_reference_error": sup_ref[k].tolist(),
-            "sup_ideal_error": sup_ideal[k].tolist(),
-            "peak_force": float(forces[k].max()),
-            "sup_force_error": float(np.abs(forces[k] - ideal_force).max()),
-            "null_space_deviation": float(null[k]),
-            "contact_samples": int(history[k].contact.sum()),
-        }
-        for k in range(len(history))
-    ]
+    for k, row in enumerate(summary["trials"]):
+        row["null_space_deviation"] = float(null[k])
+        row["contact_samples"] = int(history[k].contact.sum())
     profile = eq17_profile(setup, experiment.law)
     return {
-        "experiment": experiment.name,
-        "notes": experiment.notes,
-        "axes": history.metadata["axes"],
-        "units": history.metadata["units"],
-        "trials": rows,
-        "w_reduction": (sup_w[0] / sup_w[-1]).tolist(),
-        "ideal_error_reduction": (sup_ideal[0] / sup_ideal[-1]).tolist(),
-        "max_growth_after_first": (sup_w[2:] / sup_w[1:-1]).max(axis=0).tolist()
-        if len(history) > 2
-        else None,
-        "ideal_peak_force": float(ideal_force.max()),
+        **summary,
         "eq17": {
             "task_space_max": float(profile.task_norm.max()),
             "joint_space_max": float(profile.norm.max()),
@@ -239,7 +216,6 @@ def summarise(experiment: Experiment, history: History, ideal: IdealResponse) ->
         },
         "pd_mismatch": list(pd_mismatch(setup)),
         "sampled_damping": 2 * DAMPING_RATIO * NATURAL_FREQUENCY / setup.settings.sampling_rate,
-        "failure": history.failure,
     }
 
 

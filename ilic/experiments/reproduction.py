@@ -6,8 +6,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from ilic.experiments.summary import learning_summary
 from ilic.experiments.tt3000 import Experiment, paper_gains_setup
 from ilic.gains import eq17_profile
 from ilic.learning import learn, new_history
@@ -37,37 +36,13 @@ def run_reproduction(
 
 
 def summarise(experiment: Experiment, history, ideal) -> dict[str, Any]:
-    """Per trial and axis: sup|w|, sup|X_d − X_k|, sup|X_e − X_k|, peak contact force."""
-    sup_w = history.error_norms("w", "sup")
-    sup_ref = history.error_norms("reference_error", "sup")
-    sup_ideal = history.error_norms("ideal_error", "sup")
-    forces = history.stacked("force")
-    rows = [
-        {
-            "trial": k,
-            "sup_w": sup_w[k].tolist(),
-            "sup_reference_error": sup_ref[k].tolist(),
-            "sup_ideal_error": sup_ideal[k].tolist(),
-            "peak_force": float(np.abs(forces[k]).max()),
-            "sup_force_error": float(np.abs(forces[k] - ideal.force).max()),
-        }
-        for k in range(len(history))
-    ]
+    """:func:`learning_summary` on joint 1 (the contact axis), with eq. 17 for the designed
+    gains and for the paper's gains of eq. 63."""
     paper_setup, paper_law = paper_gains_setup(experiment)
     paper = eq17_profile(paper_setup, paper_law)
     designed = eq17_profile(experiment.setup, experiment.law)
     return {
-        "experiment": experiment.name,
-        "notes": experiment.notes,
-        "axes": history.metadata["axes"],
-        "units": history.metadata["units"],
-        "trials": rows,
-        "w_reduction": (sup_w[0] / sup_w[-1]).tolist(),
-        "ideal_error_reduction": (sup_ideal[0] / sup_ideal[-1]).tolist(),
-        "max_growth_after_first": (sup_w[2:] / sup_w[1:-1]).max(axis=0).tolist()
-        if len(history) > 2
-        else None,
-        "ideal_peak_force": float(np.abs(ideal.force).max()),
+        **learning_summary(experiment, history, ideal, contact_axis=0),
         "eq17_designed": {"max_p": designed.max, "at_time": float(designed.time[designed.worst])},
         "paper_gains": {
             "max_p": paper.max,
@@ -79,5 +54,4 @@ def summarise(experiment: Experiment, history, ideal) -> dict[str, Any]:
                 else f"eq. 17 holds, max p = {paper.max:.4g}"
             ),
         },
-        "failure": history.failure,
     }
