@@ -21,6 +21,7 @@ from ilic.errors import (
 from ilic.ideal_response import ideal_response
 from ilic.impedance import TargetImpedance
 from ilic.learning import LearningLaw, QFilter, learn
+from ilic.plant_inversion import PlantInversionLaw
 from ilic.records import History, TrialRecord
 from ilic.robot import RobotModel, load_robot
 from ilic.setup import FeedbackGains, Setup, TrialSettings
@@ -35,6 +36,7 @@ __all__ = [
     "FreeSpace",
     "History",
     "LearningLaw",
+    "PlantInversionLaw",
     "QFilter",
     "Setup",
     "TargetImpedance",

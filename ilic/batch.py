@@ -21,7 +21,7 @@ import pinocchio as pin
 from ilic import _validation as check
 from ilic.environment import CompliantSurface, FreeSpace
 from ilic.errors import DivergenceError, IlicError, InputError
-from ilic.learning import LearningLaw, new_history
+from ilic.learning import UpdateLaw, new_history
 from ilic.records import History, TrialRecord
 from ilic.setup import Setup
 from ilic.task_space import JointSpace
@@ -168,7 +168,7 @@ def run_trials(
 
 def learn_many(
     setups: Sequence[Setup],
-    laws: Sequence[LearningLaw],
+    laws: Sequence[UpdateLaw],
     trials: int,
     *,
     threads: int | None = None,

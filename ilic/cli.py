@@ -104,6 +104,13 @@ def reproduce(argv: Sequence[str]) -> int:
     parser.add_argument("--out", default="out/tt3000", help="output directory")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    parser.add_argument(
+        "--law",
+        choices=["plant_inversion", "eq16"],
+        default="plant_inversion",
+        help="learning law: L inverting the nominal loop (default) or a constant, "
+        "Q-filtered L (ilic.experiments.tt3000)",
+    )
     args = parser.parse_args(argv)
     if args.trials < 1:
         raise _BadInput(f"--trials must be >= 1, got {args.trials}")
@@ -111,7 +118,7 @@ def reproduce(argv: Sequence[str]) -> int:
     from ilic.experiments.reproduction import run_reproduction
 
     summary = run_reproduction(
-        tt3000_paper(), args.trials, Path(args.out), progress=not args.no_progress
+        tt3000_paper(law=args.law), args.trials, Path(args.out), progress=not args.no_progress
     )
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -126,15 +133,17 @@ def _print_reproduction(summary: dict[str, Any]) -> None:
     print(f"\npaper's gains (eq. 63) on the SI model: {summary['paper_gains']['verdict']}")
     header = "".join(f"{'sup|w| ' + a:>18}" for a in axes)
     header += "".join(f"{'sup|Xe-X| ' + a:>20}" for a in axes)
-    print(f"\n{'trial':>5}{header}{'peak F [N]':>12}")
+    print(f"\n{'trial':>5}{header}{'peak F [N]':>12}{'sup|Fe-F| [N]':>15}")
     for row in summary["trials"]:
         cells = "".join(f"{v:>18.4g}" for v in row["sup_w"])
         cells += "".join(f"{v:>20.4g}" for v in row["sup_ideal_error"])
-        print(f"{row['trial']:>5}{cells}{row['peak_force']:>12.4g}")
-    print(
-        "\nreduction of sup|w| from trial 0 to the last: "
-        + ", ".join(f"{a} {r:.3g}x" for a, r in zip(axes, summary["w_reduction"], strict=True))
-    )
+        print(f"{row['trial']:>5}{cells}{row['peak_force']:>12.4g}{row['sup_force_error']:>15.4g}")
+    for label, key in (("sup|w|", "w_reduction"), ("sup|Xe-X|", "ideal_error_reduction")):
+        reductions = zip(axes, summary[key], strict=True)
+        print(
+            f"\nreduction of {label} from trial 0 to the last: "
+            + ", ".join(f"{a} {r:.3g}x" for a, r in reductions)
+        )
     print(f"ideal peak force F_e = {summary['ideal_peak_force']:.4g} N")
     print(
         f"\nwrote {summary['history']}, figures, trials.html and summary.json in {summary['out']}"
@@ -547,7 +556,9 @@ def view(argv: Sequence[str]) -> int:
     def stop(signum: int, frame: Any) -> None:
         raise KeyboardInterrupt
 
-    previous = signal.signal(signal.SIGTERM, stop)
+    # SIGINT too: a shell's background job starts with SIGINT ignored, and Python then
+    # installs no KeyboardInterrupt handler of its own
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         summary.update(url=server.url)
         if args.json:
@@ -563,7 +574,8 @@ def view(argv: Sequence[str]) -> int:
         return EXIT_OK
     finally:
         server.close()
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 COMMANDS: dict[str, Callable[[Sequence[str]], int]] = {

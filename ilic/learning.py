@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -121,6 +121,18 @@ class LearningLaw:
         return {"gain": gain, "q_filter": q_filter}
 
 
+class UpdateLaw(Protocol):
+    """What :func:`learn` needs of a learning law: m_{k+1} from trial k's record."""
+
+    def update(self, record: TrialRecord, sampling_rate: float) -> np.ndarray:
+        """m_{k+1} (N, n) from the record of trial k."""
+        ...
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-serialisable description for a history's metadata."""
+        ...
+
+
 def setup_metadata(setup: Setup) -> dict[str, Any]:
     """JSON-serialisable description of a setup (for histories and summaries)."""
     robot, settings = setup.robot, setup.settings
@@ -163,7 +175,7 @@ def describe_environment(environment: Any) -> dict[str, Any]:
     return {"type": type(environment).__name__}
 
 
-def new_history(setup: Setup, law: LearningLaw, ideal: Any | None = None) -> History:
+def new_history(setup: Setup, law: UpdateLaw, ideal: Any | None = None) -> History:
     """An empty history for a setup, with its references (and ideal response if given)."""
     joint, task = setup.joint_samples, setup.task_samples
     reference = {
@@ -178,7 +190,7 @@ def new_history(setup: Setup, law: LearningLaw, ideal: Any | None = None) -> His
 
 def learn(
     setup: Setup,
-    law: LearningLaw,
+    law: UpdateLaw,
     trials: int,
     *,
     path: str | os.PathLike | None = None,

@@ -36,20 +36,30 @@ def test_paper_gains_fail_eq17_on_si_model(reproduction) -> None:
     """Design note 1: eq. 63's L = diag(2, 2, 60) is in controller units."""
     summary, _, _ = reproduction
     assert summary["paper_gains"]["max_p"] > 1e3
-    # ours: joint 1's unfiltered eq. 17 is |1 − L M_m/m11| = |1 − 4·50/30| (the Q-filter,
-    # which eq. 17 does not cover, is what converges it); joints 2-3 are at ½
-    assert summary["eq17_designed"]["max_p"] == pytest.approx(abs(1 - 4.0 * 50.0 / 30.0))
+    # ours: the plant-inversion law's instantaneous part γ M̂ M_m⁻¹ with M̂ = M gives
+    # eq. 17's p = |1 − γ| = ½ on every joint
+    assert summary["eq17_designed"]["max_p"] == pytest.approx(0.5, abs=1e-9)
 
 
 def test_impedance_error_falls(reproduction) -> None:
     _, history, _ = reproduction
     sup_w = history.error_norms("w")
     reduction = sup_w[0] / sup_w[-1]
-    assert reduction[0] > 50.0  # joint 1, the contact axis
-    assert np.all(reduction[1:] > 1000.0)
+    assert reduction[0] > 50.0  # joint 1, the contact axis (measured: 2e6)
+    assert np.all(reduction[1:] > 1000.0)  # (measured: 1.7e7)
     growth = sup_w[2:] / sup_w[1:-1]
     assert np.all(growth <= 1.05)  # no trial-to-trial growth above 5 % after the first
-    assert np.all(growth[:, 1:] <= 0.55)  # joints 2-3 halve every trial
+    assert np.all(growth[:, 1:] <= 0.51)  # joints 2-3 halve every trial: 1 − γ
+    assert growth[:, 0].max() < 0.8  # joint 1: contact onsets move as it learns
+
+
+def test_motion_converges_to_ideal(reproduction) -> None:
+    """X_k → X_e (eqs. 21–22), down to the sampled loop's floor: w is zeroed only at the
+    samples, which makes the learned motion a first-order discretisation of the target."""
+    _, history, _ = reproduction
+    sup_ideal = history.error_norms("ideal_error")
+    reduction = sup_ideal[0] / sup_ideal[-1]
+    assert np.all(reduction > 100.0)  # measured: 1320, 486, 501
 
 
 def test_contact_force_converges_to_ideal(reproduction) -> None:
@@ -57,8 +67,8 @@ def test_contact_force_converges_to_ideal(reproduction) -> None:
     ideal = history.reference["force_ideal"][:, 0]
     last = history[24]
     assert 10.0 < ideal.max() < 100.0  # tens of newtons
-    # within 10 % of the peak (1.4 N): the 0.5 mm residual X_e − X_k times 3000 N/m
-    assert np.abs(last.force[:, 0] - ideal).max() < 0.1 * ideal.max()
+    # within 1 % of the peak (measured 0.071 N): the 24 µm residual X_e − X_k × 3000 N/m
+    assert np.abs(last.force[:, 0] - ideal).max() < 0.01 * ideal.max()
     # in and out of contact in every trial
     for record in history.trials:
         if record.contact.any():
@@ -75,5 +85,8 @@ def test_reference_error_settles_as_remark4(reproduction) -> None:
     contact = history.reference["force_ideal"][:, 0] > 0
     offset = x_ref[contact, 0] - last.x[contact, 0]
     assert np.abs(offset).max() > 0.01  # [m] a real offset, F_e/K_m
-    np.testing.assert_allclose(offset, lag[contact, 0], atol=1e-3)
-    np.testing.assert_allclose(x_ref[:, 1:] - last.x[:, 1:], lag[:, 1:], atol=1e-5)
+    np.testing.assert_allclose(offset, lag[contact, 0], atol=1e-4)
+    # joints 2-3: the stiff PD tracks X_d in trial 0; learning adds the target's own lag
+    first = x_ref[:, 1:] - history[0].x[:, 1:]
+    assert np.abs(first).max() < 0.05 * np.abs(lag[:, 1:]).max()
+    np.testing.assert_allclose(x_ref[:, 1:] - last.x[:, 1:], lag[:, 1:], atol=5e-6)

@@ -20,7 +20,7 @@ CUTOFF = 5.0
 
 @pytest.fixture(scope="module")
 def sensed():
-    experiment = tt3000_paper()
+    experiment = tt3000_paper(law="eq16")
     encoders = EncoderQuantizer.from_counts([None, 600 * 200, 800 * 200], [0.01044e-3, None, None])
     sensing = Sensing(
         encoders,

@@ -62,7 +62,7 @@ def test_fft_sensing_recovers_smooth_impedance_error(setup) -> None:
     interior = slice(244, -244)
     error = np.abs(record.w_measured[interior] - record.w[interior]).max(axis=0)
     assert error[0] < 0.01 * np.abs(record.w[interior, 0]).max()  # joint 1, contact kinks
-    assert np.all(error[1:] < 5e-3)  # [N m], on w of 0.01–0.4 N m
+    assert np.all(error[1:] < 0.02 * np.abs(record.w[interior, 1:]).max(axis=0))  # 0.6, 1.0 %
 
 
 def test_encoders_in_the_loop(setup) -> None:

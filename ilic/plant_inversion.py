@@ -1,0 +1,282 @@
+"""A frequency-shaped learning law: eq. 16 with L an operator that inverts the nominal loop.
+
+Eq. 16 with a constant or configuration-dependent L converges monotonically only where
+‖I + H(jω) L‖ < 1 at every frequency, H being the map m → w of the closed loop
+(:mod:`ilic.convergence`). When the PD loop is much stiffer than the target (a heavy axis
+under gravity), H swings from K_m K_p⁻¹ at DC to M_m M⁻¹ at high frequency through a phase
+of about +90°, and no constant L works without a Q-filter that then leaves the fast parts
+of w unlearned. This law replaces L by the operator that inverts the linearised loop:
+
+1. w_k is passed through the target admittance coupled to the environment,
+   M_m ë + C_m ė + (K_m + K̂_E) e = w_k, with K̂_E only while in contact: e(t) is the task
+   correction δX that would cancel w_k, because linearising eq. 13 gives
+   δw = −(M_m s² + C_m s + K_m + K_E) δX;
+2. it is mapped to joint space, e_q = J⁺ e (and likewise ė_q, ë_q, neglecting J̇);
+3. the feedforward that makes the nominal loop move by that correction is added,
+   m_{k+1} = m_k + γ [M̂(q_k) ë_q + K_v ė_q + K_p e_q + Jᵀ K̂_E e],
+   since the PD loop of eq. 7 with the environment linearises to
+   (M s² + K_v s + K_p + Jᵀ K_E J) δq = δm.
+
+With M̂ = M and K̂_E = K_E the linearised update is w_{k+1} = (1 − γ) w_k at every
+frequency; its instantaneous part, L_∞ = γ M̂ J⁺ M_m⁻¹, is the L that eq. 17 sees, so
+p = |1 − γ| there (see :meth:`PlantInversionLaw.feedthrough_law`). Gravity and Coriolis
+terms are not inverted (their linearisation is a small part of the loop); the ZOH
+sampling makes the inversion approximate at the highest frequencies.
+
+The model it needs is the one eq. 17 already needs: a nominal inertia M̂ (by default the
+URDF model's M(q)). The environment stiffness K̂_E is identified from each trial's own
+measured force and position in contact (:func:`estimate_contact_stiffness`), so no
+environment model is given.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import ArrayLike
+
+from ilic import _validation as check
+from ilic.errors import InputError
+from ilic.impedance import TargetImpedance
+from ilic.learning import LearningLaw, QFilter
+from ilic.records import TrialRecord
+from ilic.setup import FeedbackGains, Setup
+from ilic.task_space import JointSpace, TaskSpace
+
+InertiaModel = np.ndarray | Callable[[np.ndarray], ArrayLike]
+
+
+def estimate_contact_stiffness(
+    position: np.ndarray, force: np.ndarray, contact: np.ndarray
+) -> np.ndarray:
+    """K̂_E (m, m), symmetric positive semi-definite, from the samples in contact.
+
+    Fits F ≈ f₀ − K X by least squares over the contact samples (task coordinates),
+    then keeps the symmetric part with negative eigenvalues set to 0. Fewer than
+    m + 2 contact samples (nothing to identify) give K̂_E = 0.
+    """
+    x, f = np.asarray(position, dtype=float), np.asarray(force, dtype=float)
+    rows = np.asarray(contact, dtype=bool)
+    m = x.shape[1]
+    if rows.sum() < m + 2:
+        return np.zeros((m, m))
+    design = np.hstack([np.ones((int(rows.sum()), 1)), -x[rows]])
+    coefficients, *_ = np.linalg.lstsq(design, f[rows], rcond=None)
+    fitted = coefficients[1:].T  # F = f0 − K X  →  K[i, j] = −∂F_i/∂X_j
+    symmetric = 0.5 * (fitted + fitted.T)
+    values, vectors = np.linalg.eigh(symmetric)
+    return (vectors * np.clip(values, 0.0, None)) @ vectors.T
+
+
+@dataclass(frozen=True)
+class _Mode:
+    """Exact first-order-hold discretisation of one admittance mode (free or in contact)."""
+
+    stiffness: np.ndarray  # K_m (+ K̂_E)
+    transition: np.ndarray  # Φ (2m, 2m)
+    from_current: np.ndarray  # Γ₀ − Γ₁: weight of w_i
+    from_next: np.ndarray  # Γ₁: weight of w_{i+1}
+
+
+def _admittance_mode(impedance: TargetImpedance, stiffness: np.ndarray, dt: float) -> _Mode:
+    """s = (e, ė), ṡ = A s + B w with w linear between samples (first-order hold)."""
+    m = impedance.dim
+    inverse_inertia = np.linalg.inv(impedance.inertia)
+    a = np.block(
+        [
+            [np.zeros((m, m)), np.eye(m)],
+            [-inverse_inertia @ stiffness, -inverse_inertia @ impedance.damping],
+        ]
+    )
+    b = np.vstack([np.zeros((m, m)), inverse_inertia])
+    augmented = np.zeros((4 * m, 4 * m))
+    augmented[: 2 * m, : 2 * m] = a
+    augmented[: 2 * m, 2 * m : 3 * m] = b
+    augmented[2 * m : 3 * m, 3 * m :] = np.eye(m) / dt
+    exponential = scipy.linalg.expm(augmented * dt)
+    transition = exponential[: 2 * m, : 2 * m]
+    gamma0 = exponential[: 2 * m, 2 * m : 3 * m]
+    gamma1 = exponential[: 2 * m, 3 * m :]
+    return _Mode(stiffness, transition, gamma0 - gamma1, gamma1)
+
+
+def admittance_correction(
+    impedance: TargetImpedance,
+    w: np.ndarray,
+    contact: np.ndarray,
+    contact_stiffness: np.ndarray,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(e, ė, ë) at the samples, each (N, m): M_m ë + C_m ė + (K_m + K̂_E χ(t)) e = w with
+    e(0) = ė(0) = 0, χ the contact indicator; exact for w linear between samples."""
+    count, m = w.shape
+    modes = {
+        False: _admittance_mode(impedance, impedance.stiffness, dt),
+        True: _admittance_mode(impedance, impedance.stiffness + contact_stiffness, dt),
+    }
+    inverse_inertia = np.linalg.inv(impedance.inertia)
+    damping = impedance.damping
+    e, ed, edd = np.zeros((count, m)), np.zeros((count, m)), np.zeros((count, m))
+    state = np.zeros(2 * m)
+    for i in range(count):
+        mode = modes[bool(contact[i])]
+        e[i], ed[i] = state[:m], state[m:]
+        edd[i] = inverse_inertia @ (w[i] - damping @ ed[i] - mode.stiffness @ e[i])
+        if i + 1 < count:
+            state = mode.transition @ state + mode.from_current @ w[i] + mode.from_next @ w[i + 1]
+    return e, ed, edd
+
+
+@dataclass(frozen=True)
+class PlantInversionLaw:
+    """m_{k+1} = m_k + Q[γ D̂ (Z + K̂_E)⁻¹ w_k] (module docstring), a shaped eq. 16.
+
+    ``inertia`` is the nominal joint-space M̂ (n, n) or a function q → M̂(q);
+    ``rate`` γ ∈ (0, 2) is the per-trial contraction 1 − γ of the linearised update;
+    ``contact_stiffness`` is K̂_E (m, m), or ``"estimate"`` to identify it from each
+    trial (:func:`estimate_contact_stiffness`), or ``None`` to ignore the environment.
+    """
+
+    impedance: TargetImpedance
+    gains: FeedbackGains
+    task: TaskSpace
+    inertia: InertiaModel
+    rate: float = 0.5
+    contact_stiffness: np.ndarray | Literal["estimate"] | None = "estimate"
+    q_filter: QFilter | None = None
+
+    def __post_init__(self) -> None:
+        rate = check.positive(self.rate, "rate (γ)", "")
+        if rate >= 2:
+            raise InputError(f"rate (γ) must be in (0, 2) for 1 − γ to contract, got {rate}")
+        object.__setattr__(self, "rate", rate)
+        m, n = self.task.dim, self.task.robot.nv
+        if self.impedance.dim != m:
+            raise InputError(f"impedance has {self.impedance.dim} axes, the task space {m}")
+        if self.gains.dim != n:
+            raise InputError(f"gains are for {self.gains.dim} joints, the robot has {n}")
+        if not callable(self.inertia):
+            inertia = check.symmetric_positive_definite(self.inertia, n, "inertia (M̂)")
+            object.__setattr__(self, "inertia", inertia)
+        stiffness = self.contact_stiffness
+        if stiffness is not None and not (isinstance(stiffness, str) and stiffness == "estimate"):
+            if isinstance(stiffness, str):
+                raise InputError(
+                    f"contact_stiffness must be a matrix, 'estimate' or None, got {stiffness!r}"
+                )
+            object.__setattr__(
+                self, "contact_stiffness", check.square_matrix(stiffness, m, "contact_stiffness")
+            )
+
+    @classmethod
+    def for_setup(
+        cls,
+        setup: Setup,
+        rate: float = 0.5,
+        *,
+        inertia: InertiaModel | None = None,
+        contact_stiffness: np.ndarray | Literal["estimate"] | None = "estimate",
+        q_filter: QFilter | None = None,
+    ) -> PlantInversionLaw:
+        """The law for a setup's target, gains and task; M̂ defaults to the URDF model's M(q)."""
+        return cls(
+            setup.impedance,
+            setup.gains,
+            setup.task,
+            setup.robot.mass_matrix if inertia is None else inertia,
+            rate,
+            contact_stiffness,
+            q_filter,
+        )
+
+    # -- the update ----------------------------------------------------------------------
+    def inertia_at(self, q: np.ndarray) -> np.ndarray:
+        """M̂(q), checked to be (n, n) and finite."""
+        n = self.task.robot.nv
+        if not callable(self.inertia):
+            return self.inertia
+        value = check.finite_array(self.inertia(q), "inertia (M̂)")
+        if value.shape != (n, n):
+            raise InputError(f"inertia (M̂) must be ({n}, {n}), got shape {value.shape}")
+        return value
+
+    def stiffness_for(self, x: np.ndarray, force: np.ndarray, contact: np.ndarray) -> np.ndarray:
+        """K̂_E used for one trial (m, m)."""
+        m = self.task.dim
+        if self.contact_stiffness is None:
+            return np.zeros((m, m))
+        if isinstance(self.contact_stiffness, str):
+            return estimate_contact_stiffness(x, force, contact)
+        return self.contact_stiffness
+
+    def step(
+        self,
+        q: np.ndarray,
+        x: np.ndarray,
+        force: np.ndarray,
+        contact: np.ndarray,
+        w: np.ndarray,
+        m: np.ndarray,
+        sampling_rate: float,
+    ) -> np.ndarray:
+        """m_{k+1} from sampled q (N, n), X (N, m), F (N, m), contact (N,), w (N, m), m_k (N, n)."""
+        dt = 1.0 / sampling_rate
+        contact = np.asarray(contact, dtype=bool)
+        stiffness = self.stiffness_for(x, force, contact)
+        e, ed, edd = admittance_correction(self.impedance, w, contact, stiffness, dt)
+        kp, kv = self.gains.stiffness, self.gains.damping
+        environment = contact[:, None] * (e @ stiffness.T)  # K̂_E e, in contact only
+        if isinstance(self.task, JointSpace) and self.task.dim == self.task.robot.nv:
+            inertia = [self.inertia_at(qi) for qi in q]
+            update = np.einsum("inm,im->in", np.stack(inertia), edd)
+            update += ed @ kv.T + e @ kp.T + environment
+        else:
+            update = np.empty_like(m)
+            for i, qi in enumerate(q):
+                jac = self.task.jacobian(qi)
+                pinv = np.linalg.pinv(jac)
+                update[i] = (
+                    self.inertia_at(qi) @ (pinv @ edd[i])
+                    + kv @ (pinv @ ed[i])
+                    + kp @ (pinv @ e[i])
+                    + jac.T @ environment[i]
+                )
+        update *= self.rate
+        if self.q_filter is not None:
+            update = self.q_filter.apply(update, sampling_rate)
+        return m + update
+
+    def update(self, record: TrialRecord, sampling_rate: float) -> np.ndarray:
+        """m_{k+1} from a trial's record (uses ``w_measured``, eq. 46 when noisy)."""
+        return self.step(
+            record.q, record.x, record.force, record.contact, record.w_measured, record.m,
+            sampling_rate,
+        )  # fmt: skip
+
+    # -- analysis ------------------------------------------------------------------------
+    def feedthrough_law(self) -> LearningLaw:
+        """The instantaneous part L_∞(q) = γ M̂(q) J⁺ M_m⁻¹ as an eq. 16 law, for eq. 17."""
+        inverse_inertia = np.linalg.inv(self.impedance.inertia)
+
+        def gain(q: np.ndarray) -> np.ndarray:
+            pinv = np.linalg.pinv(self.task.jacobian(q))
+            return self.rate * self.inertia_at(q) @ pinv @ inverse_inertia
+
+        return LearningLaw(gain)
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-serialisable description for a history's metadata."""
+        stiffness = self.contact_stiffness
+        return {
+            "kind": "plant_inversion",
+            "rate": self.rate,
+            "inertia": "function of q" if callable(self.inertia) else self.inertia.tolist(),
+            "contact_stiffness": (
+                stiffness if stiffness is None or isinstance(stiffness, str) else stiffness.tolist()
+            ),
+            "q_filter": None if self.q_filter is None else vars(self.q_filter),
+        }

@@ -1,0 +1,142 @@
+"""The plant-inversion learning law (a frequency-shaped eq. 16)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from ilic.environment import FreeSpace
+from ilic.errors import InputError
+from ilic.experiments import tt3000_paper
+from ilic.experiments.cartesian import panda_table
+from ilic.gains import eq17_profile
+from ilic.impedance import TargetImpedance
+from ilic.learning import learn
+from ilic.plant_inversion import (
+    PlantInversionLaw,
+    admittance_correction,
+    estimate_contact_stiffness,
+)
+
+
+def test_admittance_correction_matches_an_ode_solver() -> None:
+    """(e, ė, ë) of M_m ë + C_m ė + (K_m + K̂_E χ) e = w against DOP853 on the same
+    piecewise-linear w, with a contact interval switching the stiffness."""
+    impedance = TargetImpedance([50.0, 40.0], [200.0, 150.0], [800.0, 1000.0])
+    dt, count = 1 / 244, 600
+    time = np.arange(count) * dt
+    rng = np.random.default_rng(0)
+    w = np.column_stack([np.sin(3 * time) + 0.1 * rng.standard_normal(count), np.cos(5 * time)])
+    contact = (time > 0.8) & (time < 1.6)
+    stiffness = np.array([[3000.0, 100.0], [100.0, 500.0]])
+    e, ed, edd = admittance_correction(impedance, w, contact, stiffness, dt)
+
+    inverse_inertia = np.linalg.inv(impedance.inertia)
+
+    def rhs(t, s):
+        i = min(int(t / dt + 1e-9), count - 1)  # the contact flag of the sample interval
+        k = impedance.stiffness + (stiffness if contact[i] else 0.0)
+        force = np.array([np.interp(t, time, w[:, j]) for j in range(2)])
+        acceleration = inverse_inertia @ (force - impedance.damping @ s[2:] - k @ s[:2])
+        return np.concatenate([s[2:], acceleration])
+
+    state = np.zeros(4)
+    reference = np.zeros((count, 4))
+    for i in range(count - 1):  # one solve per sample interval (w has kinks at samples)
+        reference[i] = state
+        state = solve_ivp(rhs, (time[i], time[i + 1]), state, method="DOP853",
+                          rtol=1e-11, atol=1e-13).y[:, -1]  # fmt: skip
+    reference[-1] = state
+    np.testing.assert_allclose(e, reference[:, :2], atol=1e-11)
+    np.testing.assert_allclose(ed, reference[:, 2:], atol=1e-10)
+    k_all = impedance.stiffness + contact[:, None, None] * stiffness
+    residual = edd @ impedance.inertia.T + ed @ impedance.damping.T
+    residual += np.einsum("inm,im->in", k_all, e)
+    np.testing.assert_allclose(residual, w, atol=1e-10)
+
+
+def test_contact_stiffness_identified_from_a_plane() -> None:
+    """F = n k (d − n·X) on the contact samples gives K̂_E = k n nᵀ."""
+    rng = np.random.default_rng(1)
+    normal = np.array([0.0, 0.6, 0.8])
+    x = rng.uniform(-0.1, 0.1, (400, 3))
+    depth = 0.02 - x @ normal
+    contact = depth > 0
+    force = np.where(contact[:, None], 5000.0 * depth[:, None] * normal, 0.0)
+    np.testing.assert_allclose(
+        estimate_contact_stiffness(x, force, contact), 5000.0 * np.outer(normal, normal), atol=1e-8
+    )
+    few = np.zeros(400, dtype=bool)
+    few[:4] = True
+    assert not estimate_contact_stiffness(x, force, few).any()  # nothing to identify
+
+
+@pytest.fixture(scope="module")
+def free_tt3000():
+    """The TT3000 reproduction's setup, shortened to 4 s, in free space."""
+    setup = tt3000_paper().setup
+    return replace(setup, environment=FreeSpace(3),
+                   settings=replace(setup.settings, samples=976))  # fmt: skip
+
+
+def test_linearised_contraction_is_one_minus_gamma(free_tt3000) -> None:
+    """With M̂ = M the update makes w_{k+1} ≈ (1 − γ) w_k on every joint, for two γ."""
+    for rate in (0.5, 0.8):
+        law = PlantInversionLaw.for_setup(free_tt3000, rate)
+        history = learn(free_tt3000, law, 5, progress=False)
+        sup_w = history.error_norms("w")
+        ratios = sup_w[2:] / sup_w[1:-1]
+        np.testing.assert_allclose(ratios, 1 - rate, atol=0.02)
+
+
+def test_robust_to_an_inertia_error(free_tt3000) -> None:
+    """M̂ = 1.5 M or 0.7 M still converges monotonically (the PD terms dominate at the
+    reference's frequencies, M̂ the direct feedthrough)."""
+    for scale in (0.7, 1.5):
+        law = PlantInversionLaw.for_setup(
+            free_tt3000, inertia=lambda q, s=scale: s * free_tt3000.robot.mass_matrix(q)
+        )
+        sup_w = learn(free_tt3000, law, 8, progress=False).error_norms("w")
+        assert np.all(sup_w[2:] / sup_w[1:-1] < 0.9)  # joint 1 at 0.7 M: 1 − 0.7γ = 0.65
+        assert np.all(sup_w[0] / sup_w[-1] > 10)
+
+
+def test_feedthrough_is_what_eq17_sees(free_tt3000) -> None:
+    law = PlantInversionLaw.for_setup(free_tt3000, 0.3)
+    profile = eq17_profile(free_tt3000, law.feedthrough_law())
+    np.testing.assert_allclose(profile.norm, 0.7, atol=1e-9)  # |1 − γ| with M̂ = M
+
+
+def test_cartesian_redundant_arm_in_contact() -> None:
+    """Panda, hand translation (3 of 7 joints' worth), table contact: the task-space update
+    contracts with J⁺ and the identified table stiffness."""
+    experiment = panda_table()
+    setup = experiment.setup
+    short = replace(setup, settings=replace(setup.settings, samples=1000))
+    law = PlantInversionLaw.for_setup(short)
+    history = learn(short, law, 5, progress=False)
+    assert history[0].contact.any()
+    sup_w = history.error_norms("w")
+    assert np.all(sup_w[-1] < 0.15 * sup_w[0])  # measured 0.15, 0.15, 0.12
+    assert np.all(sup_w[1:] / sup_w[:-1] < 0.8)  # measured 0.50–0.75
+    k = law.stiffness_for(history[-1].x, history[-1].force, history[-1].contact)
+    assert k[2, 2] == pytest.approx(setup.environment.stiffness, rel=1e-6)
+
+
+def test_bad_input(free_tt3000) -> None:
+    with pytest.raises(InputError, match=r"rate \(γ\) must be in \(0, 2\)"):
+        PlantInversionLaw.for_setup(free_tt3000, 2.0)
+    with pytest.raises(InputError, match=r"rate \(γ\) must be > 0"):
+        PlantInversionLaw.for_setup(free_tt3000, 0.0)
+    with pytest.raises(InputError, match="contact_stiffness must be a matrix, 'estimate' or None"):
+        PlantInversionLaw.for_setup(free_tt3000, contact_stiffness="guess")
+    with pytest.raises(InputError, match="contact_stiffness"):
+        PlantInversionLaw.for_setup(free_tt3000, contact_stiffness=np.eye(2))
+    with pytest.raises(InputError, match="inertia"):
+        PlantInversionLaw.for_setup(free_tt3000, inertia=-np.eye(3))
+    law = PlantInversionLaw.for_setup(free_tt3000, inertia=lambda q: np.eye(2))
+    with pytest.raises(InputError, match=r"inertia \(M̂\) must be \(3, 3\)"):
+        law.inertia_at(np.zeros(3))
