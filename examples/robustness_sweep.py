@@ -1,6 +1,7 @@
 """Theorem 2 in simulation on the TT3000 experiment: sweep b_q0, b_d and b_n, print the
 final impedance-error level after learning and plot it (docs/figures/robustness_sweep.png);
-then compare FFT-filtered and central-difference derivatives from quantised encoders.
+then learn with the rig's sensors (quantised encoders, force noise), with FFT-filtered
+and with central-difference derivatives.
 
     python examples/robustness_sweep.py [trials]
 """
@@ -8,15 +9,15 @@ then compare FFT-filtered and central-difference derivatives from quantised enco
 from __future__ import annotations
 
 import sys
-from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
-
 from ilic.experiments import tt3000_paper
-from ilic.experiments.robustness import final_level, plot_sweeps, sweep_bound
-from ilic.learning import learn
-from ilic.sensing import EncoderQuantizer, ForceSensorNoise, Sensing
+from ilic.experiments.robustness import (
+    learn_with_sensing,
+    plot_sweeps,
+    rig_sensing,
+    sweep_bound,
+)
 
 SWEEPS = {
     "initial_state": [0.0, 1e-4, 1e-3, 1e-2],
@@ -40,18 +41,20 @@ def main(trials: int = 15) -> None:
     out.mkdir(parents=True, exist_ok=True)
     print(f"\nwrote {plot_sweeps(sweeps, axes, out / 'robustness_sweep.png')}")
 
-    encoders = EncoderQuantizer.from_counts([None, 600 * 4 * 50, 800 * 4 * 50],
-                                            [0.01044e-3, None, None])  # fmt: skip
-    noise = ForceSensorNoise([0.5, 0.0, 0.0], [0.0, 0.0, 0.0])
-    print("\nquantised encoders, force noise 0.5 N: final sup|ŵ| per joint")
+    print(
+        "\nrig sensing (encoders behind a 50:1 gear, x4 decoding; 0.5 N force noise; FFT "
+        "cutoffs 5/2/2 Hz): sup per joint, trial 0 -> mean of the last 3 (reduction)"
+    )
     for method in ("fft", "central"):
-        sensing = Sensing(encoders, noise, derivative_cutoff_hz=5.0, differentiation=method,
-                          velocity_cutoff_hz=30.0)  # fmt: skip
-        history = learn(replace(experiment.setup, sensing=sensing), experiment.law, trials,
-                        progress=False)  # fmt: skip
-        true, seen = final_level(history)
-        print(f"  {method:8s} true {np.array2string(true, precision=3)}  "
-              f"seen {np.array2string(seen, precision=3)}")  # fmt: skip
+        result = learn_with_sensing(experiment, rig_sensing(method), trials)
+        for which in ("seen", "learnable", "true"):
+            values = getattr(result, which)
+            first, last = values[0], values[-3:].mean(axis=0)
+            cells = "  ".join(
+                f"{a:8.3g} -> {b:8.3g} ({r:5.3g}x)"
+                for a, b, r in zip(first, last, result.reduction(which), strict=True)
+            )
+            print(f"  {method:8s} {which:9s} {cells}")
 
 
 if __name__ == "__main__":

@@ -101,6 +101,13 @@ class CompliantSurface(Environment):
         push = self.stiffness * depth - self.damping * float(self.normal @ velocity)
         return max(push, 0.0) * self.normal
 
+    def forces(self, positions: np.ndarray, velocities: np.ndarray) -> np.ndarray:
+        """:meth:`force` at many samples at once: positions, velocities (N, dim) → (N, dim)."""
+        depth = self.offset - positions @ self.normal
+        push = self.stiffness * depth - self.damping * (velocities @ self.normal)
+        push = np.where(depth > 0, np.maximum(push, 0.0), 0.0)
+        return push[:, None] * self.normal
+
 
 @dataclass(frozen=True)
 class UserEnvironment(Environment):

@@ -413,13 +413,14 @@ class Sensing:
     - ``derivative_cutoff_hz``: the learning law's Ẋ and Ẍ (and X) come off-line from the
       sampled positions, by ``differentiation`` = ``"fft"`` (:func:`fft_derivatives`, the
       paper's method) or ``"central"`` (:func:`central_differences`, no filtering);
-      None: the simulator's exact values (only without encoders).
+      one cutoff for every axis or a tuple of one per task axis; None: the simulator's
+      exact values (only without encoders).
     - ``seed``: the force noise of trial k is drawn from ``default_rng([seed, k])``.
     """
 
     encoders: EncoderQuantizer | None = None
     force_noise: ForceSensorNoise | None = None
-    derivative_cutoff_hz: float | None = None
+    derivative_cutoff_hz: float | tuple[float, ...] | None = None
     differentiation: str = "fft"
     velocity_cutoff_hz: float | None = None
     seed: int = 0
@@ -431,11 +432,14 @@ class Sensing:
             )
         for name in ("derivative_cutoff_hz", "velocity_cutoff_hz"):
             value = getattr(self, name)
-            if value is not None:
-                number = _scalar(value, name)
+            if value is None:
+                continue
+            per_axis = name == "derivative_cutoff_hz" and isinstance(value, tuple | list)
+            numbers = [_scalar(v, name) for v in (value if per_axis else [value])]
+            for number in numbers:
                 if not number > 0:
                     raise InputError(f"{name} must be > 0 Hz, got {number}")
-                object.__setattr__(self, name, number)
+            object.__setattr__(self, name, tuple(numbers) if per_axis else numbers[0])
         if self.encoders is not None and self.derivative_cutoff_hz is None:
             if self.differentiation == "fft":
                 raise InputError(
@@ -462,8 +466,16 @@ class Sensing:
         if self.differentiation == "central":
             xd, xdd = central_differences(x, dt)
             return x, xd, xdd
-        assert self.derivative_cutoff_hz is not None  # checked in __post_init__
-        return fft_derivatives(x, dt, self.derivative_cutoff_hz)
+        cutoff = self.derivative_cutoff_hz
+        assert cutoff is not None  # checked in __post_init__
+        if not isinstance(cutoff, tuple):
+            return fft_derivatives(x, dt, cutoff)
+        if len(cutoff) != x.shape[1]:
+            raise InputError(
+                f"derivative_cutoff_hz has {len(cutoff)} values, the task space {x.shape[1]} axes"
+            )
+        columns = [fft_derivatives(x[:, j], dt, c) for j, c in enumerate(cutoff)]
+        return tuple(np.column_stack(parts) for parts in zip(*columns, strict=True))  # type: ignore[return-value]
 
 
 class OnlineVelocity:

@@ -181,8 +181,14 @@ class Setup:
             noise = self.sensing.force_noise
             if noise is not None and noise.std.size != m:
                 raise InputError(f"sensing.force_noise has {noise.std.size} axes, the task {m}")
-            cutoff = self.sensing.derivative_cutoff_hz
-            if cutoff is not None:
+            cutoffs = self.sensing.derivative_cutoff_hz
+            if isinstance(cutoffs, tuple) and len(cutoffs) != m:
+                raise InputError(
+                    f"sensing.derivative_cutoff_hz has {len(cutoffs)} values, the task {m} axes"
+                )
+            for cutoff in cutoffs if isinstance(cutoffs, tuple) else [cutoffs]:
+                if cutoff is None:
+                    continue
                 nyquist = self.settings.sampling_rate / 2
                 lowest = 1.0 / self.settings.duration
                 if not lowest <= cutoff <= nyquist:

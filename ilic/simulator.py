@@ -11,12 +11,16 @@ environment are integrated together with ``substeps`` RK4 steps of (q, q̇):
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from ilic import _validation as check
-from ilic.errors import DivergenceError
+from ilic import fast_rollout
+from ilic.environment import CompliantSurface
+from ilic.errors import DivergenceError, InputError
 from ilic.records import TrialRecord
 from ilic.sensing import OnlineVelocity, Sensing
 from ilic.setup import Setup
@@ -114,14 +118,19 @@ def run_trial(
     trial: int = 0,
     initial_state: tuple[ArrayLike, ArrayLike] | None = None,
     disturbance: ArrayLike | None = None,
+    implementation: Literal["fast", "reference"] = "fast",
 ) -> TrialRecord:
     """Simulate one trial with feedforward m_k (N, n) (default 0) and return its record.
 
     ``initial_state`` overrides (q_k(0), q̇_k(0)) (A'6); ``disturbance`` d_k(t) (N, n)
     enters the dynamics as in eq. 45, M q̈ + N + d = m + f, held over each sample.
     Raises DivergenceError naming the trial and time if the state becomes non-finite
-    or a joint speed exceeds ``settings.runaway_speed``.
+    or a joint speed exceeds ``settings.runaway_speed``. ``implementation="fast"`` uses
+    :mod:`ilic.fast_rollout` where it applies (same method, same records to rounding);
+    ``"reference"`` always runs the plain loop below.
     """
+    if implementation not in ("fast", "reference"):
+        raise InputError(f"implementation must be 'fast' or 'reference', got {implementation!r}")
     settings = setup.settings
     n, count, dt = setup.robot.nv, settings.samples, settings.dt
     m_k = (
@@ -153,6 +162,11 @@ def run_trial(
         )
 
     arm = ArmInContact(setup)
+    time = settings.time
+    if implementation == "fast" and fast_rollout.supports(setup, encoders is not None):
+        out = fast_rollout.rollout(setup, m_k, d_k, q, v, trial)
+        task_out, contact = _task_signals(arm, out, time)
+        return _record(setup, sensing, noise, trial, m_k, out, task_out, contact)
     kp, kv = setup.gains.stiffness, setup.gains.damping
     joint = setup.joint_samples
     m_dim = setup.task.dim
@@ -161,7 +175,6 @@ def run_trial(
     contact = np.zeros(count, dtype=bool)
     h = dt / settings.substeps
     limit = settings.runaway_speed
-    time = settings.time
 
     for i in range(count):
         t = time[i]
@@ -190,7 +203,47 @@ def run_trial(
                 f"trial {trial} diverged at t = {time[i + 1]:.4f} s (sample {i + 1} of {count}): "
                 f"{setup.robot.joint_names[j]} speed {v[j]:.4g} exceeds runaway_speed {limit:g}"
             )
+    return _record(setup, sensing, noise, trial, m_k, out, task_out, contact)
 
+
+def _task_signals(
+    arm: ArmInContact, out: dict[str, np.ndarray], time: np.ndarray
+) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """X, Ẋ, Ẍ, F and the contact flag at the samples from the recorded q, q̇, q̈
+    (environments without inertia)."""
+    count = len(time)
+    m_dim = len(arm.rows)
+    task_out = {name: np.empty((count, m_dim)) for name in ("x", "xd", "xdd", "force")}
+    if arm.identity:
+        task_out["x"][:], task_out["xd"][:], task_out["xdd"][:] = out["q"], out["v"], out["a"]
+    else:
+        for i in range(count):
+            q, v = out["q"][i], out["v"][i]
+            x, jac, jdv = arm.kinematics(q, v)
+            task_out["x"][i], task_out["xd"][i] = x, jac @ v
+            task_out["xdd"][i] = jac @ out["a"][i] + jdv
+    env = arm.environment
+    if isinstance(env, CompliantSurface):
+        task_out["force"][:] = env.forces(task_out["x"], task_out["xd"])
+    else:
+        for i in range(count):
+            task_out["force"][i] = env.force(task_out["x"][i], task_out["xd"][i], time[i])
+    contact = np.any(task_out["force"] != 0, axis=1)
+    return task_out, contact
+
+
+def _record(
+    setup: Setup,
+    sensing: Sensing | None,
+    noise: np.ndarray | None,
+    trial: int,
+    m_k: np.ndarray,
+    out: dict[str, np.ndarray],
+    task_out: dict[str, np.ndarray],
+    contact: np.ndarray,
+) -> TrialRecord:
+    """The trial's record: w (eq. 13 or 44), ŵ as the learning law sees it, finiteness."""
+    time, count = setup.settings.time, setup.settings.samples
     ref = setup.task_samples
 
     def impedance_error(x, xd, xdd, force):

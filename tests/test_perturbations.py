@@ -10,8 +10,9 @@ import pytest
 
 from ilic.errors import InputError
 from ilic.experiments import tt3000_paper
+from ilic.experiments.robustness import learn_with_sensing, rig_sensing
 from ilic.perturbations import Perturbations
-from ilic.sensing import ForceSensorNoise, Sensing, tt3000_encoders
+from ilic.sensing import ForceSensorNoise, Sensing, fft_derivatives, tt3000_encoders
 from ilic.simulator import run_trial
 
 
@@ -85,3 +86,32 @@ def test_bad_sensing(setup) -> None:
         Sensing(tt3000_encoders())
     with pytest.raises(InputError, match=r"differentiation must be 'fft' or 'central'"):
         Sensing(differentiation="spline")
+    with pytest.raises(InputError, match=r"derivative_cutoff_hz has 2 values, the task 3 axes"):
+        replace(setup, sensing=Sensing(derivative_cutoff_hz=(5.0, 2.0)))
+    with pytest.raises(InputError, match=r"derivative_cutoff_hz must lie between"):
+        replace(setup, sensing=Sensing(derivative_cutoff_hz=(5.0, 2.0, 500.0)))
+    with pytest.raises(InputError, match=r"derivative_cutoff_hz must be > 0 Hz"):
+        Sensing(derivative_cutoff_hz=(5.0, -1.0, 2.0))
+
+
+def test_per_axis_cutoffs_filter_each_axis_on_its_own(setup) -> None:
+    """A tuple of cutoffs equals one fft_derivatives call per axis at its own cutoff."""
+    record = run_trial(setup)
+    per_axis = Sensing(derivative_cutoff_hz=(5.0, 2.0, 2.0))
+    x, xd, xdd = per_axis.derivatives(record.x, setup.settings.dt)
+    for j, cutoff in enumerate((5.0, 2.0, 2.0)):
+        alone = fft_derivatives(record.x[:, j], setup.settings.dt, cutoff)
+        for estimate, expected in zip((x, xd, xdd), alone, strict=True):
+            np.testing.assert_array_equal(estimate[:, j], expected)
+
+
+def test_learning_from_rig_sensors() -> None:
+    """Issue 6: quantised encoders (TT3000 counts behind a 50:1 gear, ×4 decoding), 0.5 N
+    force noise. From FFT derivatives ŵ falls >= 10× on every joint in 25 trials; from
+    central differences it does not fall on joints 2–3 (measured 0.76×, 0.47×)."""
+    experiment = tt3000_paper()
+    fft = learn_with_sensing(experiment, rig_sensing("fft"), 25)
+    assert np.all(fft.reduction("seen") > 10.0)  # measured 15, 12.5, 18
+    central = learn_with_sensing(experiment, rig_sensing("central"), 12)
+    assert np.all(central.reduction("seen")[1:] < 2.0)
+    assert np.all(central.seen[-1, 1:] > 10 * fft.seen[-1, 1:])

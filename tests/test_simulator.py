@@ -4,11 +4,14 @@ contact with environment inertia (eq. 27); divergence and bad input."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scipy.linalg import expm
 
 import ilic
+import ilic.fast_rollout
 from ilic.environment import CompliantSurface
 from ilic.errors import DivergenceError, InputError, TrajectoryError
 from ilic.impedance import TargetImpedance
@@ -165,3 +168,83 @@ def test_eq27_with_a_cartesian_task(panda) -> None:
                                    @ record.xdd[i], atol=1e-9)  # fmt: skip
         residual = panda.inverse_dynamics(q, v, a) - record.u[i] - kin.jacobian.T @ record.force[i]
         assert np.abs(residual).max() < 1e-8
+
+
+def _assert_same_records(fast, reference) -> None:
+    for name in ("q", "v", "a", "u", "x", "xd", "xdd", "force", "w", "w_measured"):
+        a, b = getattr(fast, name), getattr(reference, name)
+        scale = max(np.abs(b).max(), 1.0)
+        assert np.abs(a - b).max() <= 1e-11 * scale, name
+    np.testing.assert_array_equal(fast.contact, reference.contact)
+
+
+@pytest.mark.parametrize(
+    "environment",
+    [
+        None,
+        CompliantSurface([1.0, 0.0, 0.0], -0.01, 3000.0),  # across joint 1 (the TT3000's)
+        "mixed",  # a damped plane across joints 1 and 2, crossed mid-trial
+    ],
+)
+def test_fast_rollout_equals_the_reference_loop(tt3000, environment) -> None:
+    """Issue 8: the fast path (ilic.fast_rollout) gives the reference loop's records."""
+    if environment == "mixed":
+        free = run_trial(make_setup(tt3000))
+        normal = np.array([1.0, 0.3, 0.0]) / np.hypot(1.0, 0.3)
+        offset = float(np.median(free.q @ normal))
+        environment = CompliantSurface(normal, offset, 3000.0, damping=50.0)
+    setup = make_setup(tt3000, environment)
+    assert ilic.fast_rollout.supports(setup, encoders_in_loop=False)
+    rng = np.random.default_rng(4)
+    feedforward = rng.normal(0.0, 20.0, (600, 3)) + [294.0, 0.0, 0.0]
+    disturbance = rng.normal(0.0, 1.0, (600, 3))
+    kwargs = {"disturbance": disturbance, "trial": 3}
+    fast = run_trial(setup, feedforward, **kwargs)
+    reference = run_trial(setup, feedforward, implementation="reference", **kwargs)
+    _assert_same_records(fast, reference)
+    if environment is not None:
+        assert 0 < fast.contact.sum() < 600
+
+
+def test_fast_rollout_on_a_cartesian_task(panda) -> None:
+    """Panda hand position pressing into a damped table, fast path against the reference."""
+    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8])
+    task = ilic.FramePosition(panda, "panda_hand")
+    waypoints = [[(0.0, v), (0.3, v + 0.1 * (j % 2))] for j, v in enumerate(q0)]
+    setup = Setup(
+        panda, task, TargetImpedance([2.0] * 3, [60.0] * 3, [1000.0] * 3),
+        FeedbackGains(400.0 * panda.mass_matrix(q0), 40.0 * panda.mass_matrix(q0)),
+        PiecewiseQuintic.from_waypoints(waypoints, 0.6), TrialSettings(500.0, 300),
+    )  # fmt: skip
+    normal = np.array([0.0, 0.2, 1.0]) / np.hypot(0.2, 1.0)
+    offset = float(np.median(run_trial(setup).x @ normal))
+    setup = replace(setup, environment=CompliantSurface(normal, offset, 2000.0, damping=20.0))
+    assert ilic.fast_rollout.supports(setup, encoders_in_loop=False)
+    fast = run_trial(setup)
+    _assert_same_records(fast, run_trial(setup, implementation="reference"))
+    assert 0 < fast.contact.sum() < 300
+
+
+def test_fast_rollout_applies_only_where_it_is_exact(tt3000, panda) -> None:
+    """Environment inertia (eq. 27), user models, poses and encoders use the reference loop."""
+    supports = ilic.fast_rollout.supports
+    plane = CompliantSurface([1.0, 0.0, 0.0], -0.01, 3000.0)
+    assert supports(make_setup(tt3000, plane), encoders_in_loop=False)
+    assert not supports(make_setup(tt3000, plane), encoders_in_loop=True)
+    heavy = CompliantSurface([1.0, 0.0, 0.0], -0.01, 3000.0, mass=2.0)
+    assert not supports(make_setup(tt3000, heavy), encoders_in_loop=False)
+    user = ilic.UserEnvironment(3, lambda x, xd, t: np.zeros(3))
+    assert not supports(make_setup(tt3000, user), encoders_in_loop=False)
+
+
+def test_fast_divergence_message_matches_the_reference(tt3000) -> None:
+    feedforward = np.zeros((600, 3))
+    feedforward[300:, 2] = 1e9
+    messages = []
+    for implementation in ("fast", "reference"):
+        with pytest.raises(DivergenceError) as error:
+            run_trial(make_setup(tt3000), feedforward, trial=7, implementation=implementation)
+        messages.append(str(error.value))
+    assert messages[0] == messages[1]
+    with pytest.raises(InputError, match="implementation must be 'fast' or 'reference'"):
+        run_trial(make_setup(tt3000), implementation="numba")

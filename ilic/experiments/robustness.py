@@ -9,12 +9,24 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+from scipy import signal
 
 from ilic.errors import InputError
 from ilic.experiments.tt3000 import Experiment
 from ilic.learning import learn
 from ilic.perturbations import Perturbations
-from ilic.sensing import Sensing
+from ilic.records import History
+from ilic.sensing import EncoderQuantizer, ForceSensorNoise, Sensing
+
+#: TT3000 rig sensing (assumed): the Section 5.1 encoders on the motor side of a 50:1 gear,
+#: read with ×4 quadrature decoding, so 600·200 and 800·200 counts per joint revolution on
+#: joints 2 and 3 (5.2·10⁻⁵ and 3.9·10⁻⁵ rad); joint 1 at 0.01044 mm per count as stated.
+GEAR_RATIO = 50
+QUADRATURE = 4
+FORCE_NOISE_STD = 0.5  # [N], Gaussian, on the contact axis (joint 1)
+#: FFT cutoffs per joint [Hz]: joint 1 keeps the contact onset; joints 2–3 move below 0.2 Hz
+RIG_DERIVATIVE_CUTOFF_HZ = (5.0, 2.0, 2.0)
+RIG_VELOCITY_CUTOFF_HZ = 30.0  # the PD loop's on-line velocity filter
 
 BOUNDS = ("initial_state", "dynamics", "noise")
 UNITS = {"initial_state": "rad | m, rad/s | m/s", "dynamics": "N | N m", "noise": "units of w"}
@@ -61,6 +73,65 @@ def sweep_bound(
         final, measured = final_level(history)
         points.append(SweepPoint(bound, float(value), final, measured, history.error_norms("w")[0]))
     return points
+
+
+def rig_sensing(differentiation: str = "fft", *, gear_ratio: int = GEAR_RATIO) -> Sensing:
+    """The TT3000 rig's sensing (module constants): quantised encoders in the PD loop and
+    for learning, force noise, derivatives by ``"fft"`` or ``"central"`` differences;
+    ``gear_ratio=1`` with no quadrature takes the paper's counts as per joint revolution."""
+    multiplier = gear_ratio * QUADRATURE if gear_ratio > 1 else 1
+    encoders = EncoderQuantizer.from_counts(
+        [None, 600 * multiplier, 800 * multiplier], [0.01044e-3, None, None]
+    )
+    return Sensing(
+        encoders,
+        ForceSensorNoise([FORCE_NOISE_STD, 0.0, 0.0], [0.0, 0.0, 0.0]),
+        derivative_cutoff_hz=RIG_DERIVATIVE_CUTOFF_HZ,
+        differentiation=differentiation,
+        velocity_cutoff_hz=RIG_VELOCITY_CUTOFF_HZ,
+    )
+
+
+@dataclass(frozen=True)
+class SensedLearning:
+    """Learning with rig sensing: per trial and axis, three sup-norms of the impedance error.
+
+    ``seen``: ŵ, what the learning law computes from the sensors (the paper's Figs. 5–7);
+    ``learnable``: the true w low-passed at the derivative cutoffs (zero-phase order-4
+    Butterworth); ``true``: the true w at the samples. Both also hold the quantisation
+    chatter of the PD loop (non-repetitive, and aliased into the low band by sampling) and,
+    on joint 1, the release at t = 0, which a 5 Hz FFT filter does not resolve.
+    """
+
+    history: History
+    seen: np.ndarray  # (K, m)
+    learnable: np.ndarray  # (K, m)
+    true: np.ndarray  # (K, m)
+
+    def reduction(self, which: str = "seen") -> np.ndarray:
+        """First trial over the mean of the last three, per axis."""
+        values = getattr(self, which)
+        return values[0] / values[-3:].mean(axis=0)
+
+
+def learn_with_sensing(experiment: Experiment, sensing: Sensing, trials: int) -> SensedLearning:
+    """Learn ``trials`` trials of an experiment with ``sensing`` and report ŵ and w."""
+    setup = replace(experiment.setup, sensing=sensing)
+    history = learn(setup, experiment.law, trials, progress=False)
+    cutoffs = sensing.derivative_cutoff_hz
+    if cutoffs is None:
+        cutoffs = setup.settings.sampling_rate / 2
+    per_axis = cutoffs if isinstance(cutoffs, tuple) else (cutoffs,) * setup.task.dim
+    fs = setup.settings.sampling_rate
+    filters = [signal.butter(4, c, fs=fs, output="sos") for c in per_axis]
+    learnable = np.array([
+        [np.abs(signal.sosfiltfilt(sos, record.w[:, j], padtype="even")).max()
+         for j, sos in enumerate(filters)]
+        for record in history.trials
+    ])  # fmt: skip
+    return SensedLearning(
+        history, history.error_norms("w_measured"), learnable, history.error_norms("w")
+    )
 
 
 def plot_sweeps(sweeps: dict[str, list[SweepPoint]], axes: list[str], path: str | os.PathLike):
