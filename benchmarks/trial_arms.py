@@ -1,8 +1,18 @@
 """One Cartesian contact trial on the Panda (7 joints, hand position) and the UR5 (6 joints,
 full pose), and TT3000 trials of growing length, against the floor: Pinocchio alone for the
-same forward dynamics and task kinematics evaluations, measured in the same run.
+dynamics and kinematics evaluations the trial performs, measured in the same run.
 
     python benchmarks/trial_arms.py
+
+Floors (one JSON line per case, ``ratio`` = trial / floor):
+
+- fast path (``ilic.fast_rollout``, joint space or a frame position, planes without
+  inertia): per RK4 stage ABA, plus forward kinematics and the frame placement for a
+  frame task, plus the frame Jacobian on stages in contact; per sample the task
+  kinematics (X, J, J̇q̇) of the record;
+- reference path (``run_trial(implementation="reference")``, and every pose task):
+  per RK4 stage ABA plus the full task kinematics (forward kinematics with q̇, joint
+  Jacobians, frame acceleration).
 """
 
 from __future__ import annotations
@@ -14,53 +24,79 @@ from dataclasses import replace
 import pinocchio as pin
 
 from ilic.experiments import panda_table, tt3000_paper, ur5_table
+from ilic.fast_rollout import supports
 from ilic.setup import TrialSettings
 from ilic.simulator import run_trial
 
-
-def seconds(function) -> float:
-    start = time.perf_counter()
-    function()
-    return time.perf_counter() - start
+WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
-def floor(setup, record, with_kinematics: bool) -> float:
-    """ABA (+ forward kinematics, joint Jacobians, frame acceleration) per RK4 stage."""
+def best_of(repeats: int, function) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def floor(setup, record, fast: bool) -> float:
+    """Pinocchio alone for the evaluations one trial performs (module docstring)."""
     model, data = setup.robot.model, setup.robot.model.createData()
-    evaluations = setup.settings.samples * 4 * setup.settings.substeps
+    samples = setup.settings.samples
+    stages = samples * 4 * setup.settings.substeps
+    contact_stages = round(stages * record.contact.mean())
     q, v, tau = record.q[10], record.v[10], record.u[10]
     frame = getattr(setup.task, "frame_id", None)
+    zero = 0 * v
+
+    def full_kinematics() -> None:
+        pin.forwardKinematics(model, data, q, v, zero)
+        pin.computeJointJacobians(model, data)
+        pin.getFrameJacobian(model, data, frame, WORLD_ALIGNED)
+        pin.getFrameClassicalAcceleration(model, data, frame, WORLD_ALIGNED)
 
     def loop() -> None:
-        for _ in range(evaluations):
-            if with_kinematics:
-                pin.forwardKinematics(model, data, q, v, 0 * v)
-                pin.computeJointJacobians(model, data)
-                pin.getFrameClassicalAcceleration(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
+        for s in range(stages):
+            if frame is not None:
+                if fast:
+                    pin.forwardKinematics(model, data, q)
+                    pin.updateFramePlacement(model, data, frame)
+                    if s < contact_stages:
+                        pin.computeFrameJacobian(model, data, q, frame, WORLD_ALIGNED)
+                else:
+                    full_kinematics()
             pin.aba(model, data, q, v, tau)
+        if frame is not None and fast:
+            for _ in range(samples):
+                full_kinematics()
 
-    return seconds(loop)
+    return best_of(3, loop)
+
+
+def case(name: str, setup, implementation: str) -> dict:
+    fast = implementation == "fast" and supports(setup, encoders_in_loop=False)
+    record = run_trial(setup, implementation=implementation)
+    trial = best_of(3, lambda: run_trial(setup, implementation=implementation))
+    base = floor(setup, record, fast)
+    return {"case": name, "path": "fast" if fast else "reference", "joints": setup.robot.nv,
+            "task": setup.task.label, "samples": setup.settings.samples,
+            "contact_fraction": round(float(record.contact.mean()), 3),
+            "trial_s": round(trial, 4), "pinocchio_floor_s": round(base, 4),
+            "ratio": round(trial / base, 2)}  # fmt: skip
 
 
 def main() -> None:
     for name, build in (("panda_table", panda_table), ("ur5_table", ur5_table)):
-        experiment = build()
-        setup = experiment.setup
-        record = run_trial(setup)
-        trial = seconds(lambda s=setup: run_trial(s))
-        base = floor(setup, record, with_kinematics=True)
-        print(json.dumps({"case": name, "joints": setup.robot.nv, "task": setup.task.label,
-                          "samples": setup.settings.samples, "trial_s": round(trial, 3),
-                          "pinocchio_floor_s": round(base, 3),
-                          "ratio": round(trial / base, 2)}))  # fmt: skip
+        setup = build().setup
+        for implementation in ("fast", "reference"):
+            if implementation == "fast" and not supports(setup, encoders_in_loop=False):
+                continue
+            print(json.dumps(case(name, setup, implementation)))
     base_setup = tt3000_paper().setup
     for samples in (900, 1800, 3600):
         setup = replace(base_setup, settings=TrialSettings(244.0, samples))
-        record = run_trial(setup)
-        trial = seconds(lambda s=setup: run_trial(s))
-        print(json.dumps({"case": "tt3000_samples", "samples": samples,
-                          "trial_s": round(trial, 3),
-                          "ratio": round(trial / floor(setup, record, False), 2)}))  # fmt: skip
+        print(json.dumps(case("tt3000_samples", setup, "fast")))
 
 
 if __name__ == "__main__":

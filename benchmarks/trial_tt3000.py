@@ -1,6 +1,6 @@
-"""Time of one TT3000 trial (3600 samples) and of one learning update, against the
-floor: Pinocchio's ABA alone for the same number of forward-dynamics evaluations,
-measured in the same run. Prints one JSON line per case.
+"""Time of one TT3000 trial (3600 samples; the fast path and the reference loop) and of
+one learning update, against the floor: Pinocchio's ABA alone for the same number of
+forward-dynamics evaluations, measured in the same run. Prints one JSON line per case.
 
     python benchmarks/trial_tt3000.py
 """
@@ -33,6 +33,7 @@ def main() -> None:
     settings = setup.settings
     record = run_trial(setup)
     trial = best_of(3, lambda: run_trial(setup))
+    reference = best_of(3, lambda: run_trial(setup, implementation="reference"))
     # RK4: 4 evaluations per substep; the first stage reuses the record's evaluation
     evaluations = settings.samples * 4 * settings.substeps
     model = setup.robot.model
@@ -50,6 +51,11 @@ def main() -> None:
         "case": "tt3000_trial", "samples": settings.samples, "substeps": settings.substeps,
         "dynamics_evaluations": evaluations, "trial_s": round(trial, 4),
         "pinocchio_floor_s": round(floor, 4), "ratio": round(trial / floor, 2), "machine": machine,
+    }))  # fmt: skip
+    print(json.dumps({
+        "case": "tt3000_trial_reference_path", "trial_s": round(reference, 4),
+        "pinocchio_floor_s": round(floor, 4), "ratio": round(reference / floor, 2),
+        "fast_speedup": round(reference / trial, 2),
     }))  # fmt: skip
     print(json.dumps({
         "case": "tt3000_learning_update", "samples": settings.samples,

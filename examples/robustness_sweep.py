@@ -43,11 +43,11 @@ def main(trials: int = 15) -> None:
 
     print(
         "\nrig sensing (encoders behind a 50:1 gear, x4 decoding; 0.5 N force noise; FFT "
-        "cutoffs 5/2/2 Hz): sup per joint, trial 0 -> mean of the last 3 (reduction)"
+        "cutoffs 40/2/2 Hz): sup per joint, trial 0 -> mean of the last 3 (reduction)"
     )
     for method in ("fft", "central"):
         result = learn_with_sensing(experiment, rig_sensing(method), trials)
-        for which in ("seen", "learnable", "true"):
+        for which in ("seen", "true", "motion"):
             values = getattr(result, which)
             first, last = values[0], values[-3:].mean(axis=0)
             cells = "  ".join(

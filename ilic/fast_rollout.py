@@ -43,55 +43,78 @@ def supports(setup: Setup, encoders_in_loop: bool) -> bool:
     )
 
 
-def _contact_torque(setup: Setup) -> Callable[[np.ndarray, np.ndarray], np.ndarray | None]:
-    """(q, q̇) → the environment's joint torque JᵀF, or None out of contact."""
+DriveTorque = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+
+def _drive_torque(setup: Setup) -> DriveTorque:
+    """(q, q̇, u) → u + JᵀF(X, Ẋ), the torque that drives the arm (u itself out of contact).
+
+    Small-array numpy calls cost about a microsecond each, as much as a 3-joint ABA, so
+    the plane's penetration is computed on Python floats and the contact torque with
+    output buffers."""
     environment, task = setup.environment, setup.task
     if isinstance(environment, FreeSpace):
-        return lambda q, v: None
+        return lambda q, v, torque: torque
     assert isinstance(environment, CompliantSurface)
-    normal, offset = environment.normal, environment.offset
-    stiffness, damping = environment.stiffness, environment.damping
-    rows = list(task.axes)
-    model, data = setup.robot.model, setup.robot.model.createData()
+    offset, stiffness, damping = environment.offset, environment.stiffness, environment.damping
+    multiply, add = np.multiply, np.add
+    buffer = np.empty(setup.robot.nv)
 
     if isinstance(task, JointSpace):
-        nv = setup.robot.nv
-        selection = np.eye(nv)[rows]  # X = S q, J = S
-        direction = selection.T @ normal  # Jᵀ n, constant
-        axes = np.flatnonzero(direction)
-        if len(axes) == 1 and not damping:  # a plane across one joint (the TT3000's)
-            j, sign = int(axes[0]), float(direction[axes[0]])
+        direction = np.zeros(setup.robot.nv)  # Jᵀn: X = S q, J = S (selected joints)
+        direction[list(task.axes)] = environment.normal
+        terms = [(int(j), float(direction[j])) for j in np.flatnonzero(direction)]
+        if len(terms) == 1 and not damping:  # a plane across one joint (the TT3000's)
+            ((j, c),) = terms
 
-            def one_joint_torque(q: np.ndarray, v: np.ndarray) -> np.ndarray | None:
-                depth = offset - sign * q[j]
-                return direction * (stiffness * depth) if depth > 0 else None
+            def one_joint_drive(q: np.ndarray, v: np.ndarray, torque: np.ndarray) -> np.ndarray:
+                depth = offset - c * q[j]
+                if depth <= 0:
+                    return torque
+                buffer[:] = torque
+                buffer[j] += c * stiffness * depth
+                return buffer
 
-            return one_joint_torque
+            return one_joint_drive
 
-        def joint_torque(q: np.ndarray, v: np.ndarray) -> np.ndarray | None:
-            depth = offset - float(direction @ q)
+        def joint_drive(q: np.ndarray, v: np.ndarray, torque: np.ndarray) -> np.ndarray:
+            depth = offset - sum(c * q[j] for j, c in terms)
             if depth <= 0:
-                return None
-            push = stiffness * depth - (damping * float(direction @ v) if damping else 0.0)
-            return direction * push if push > 0 else None
+                return torque
+            push = stiffness * depth
+            if damping:
+                push -= damping * sum(c * v[j] for j, c in terms)
+                if push <= 0:
+                    return torque
+            multiply(direction, push, buffer)
+            return add(buffer, torque, buffer)
 
-        return joint_torque
+        return joint_drive
 
-    frame = task.frame_id
+    assert isinstance(task, FramePosition)
+    model, data, frame = setup.robot.model, setup.robot.model.createData(), task.frame_id
+    normal = np.zeros(3)  # n in world coordinates (unselected axes: 0)
+    normal[list(task.axes)] = environment.normal
+    n0, n1, n2 = normal.tolist()
     forward, update_frame = pin.forwardKinematics, pin.updateFramePlacement
-    frame_jacobian = pin.computeFrameJacobian
+    frame_jacobian, dot = pin.computeFrameJacobian, np.dot
 
-    def frame_torque(q: np.ndarray, v: np.ndarray) -> np.ndarray | None:
+    def frame_drive(q: np.ndarray, v: np.ndarray, torque: np.ndarray) -> np.ndarray:
         forward(model, data, q)
-        x = update_frame(model, data, frame).translation[rows]
-        depth = offset - float(normal @ x)
+        x0, x1, x2 = update_frame(model, data, frame).translation.tolist()
+        depth = offset - (n0 * x0 + n1 * x1 + n2 * x2)
         if depth <= 0:
-            return None
-        jac = frame_jacobian(model, data, q, frame, _WORLD_ALIGNED)[:3][rows]
-        push = stiffness * depth - (damping * float(normal @ (jac @ v)) if damping else 0.0)
-        return jac.T @ (normal * push) if push > 0 else None
+            return torque
+        along = dot(normal, frame_jacobian(model, data, q, frame, _WORLD_ALIGNED)[:3])  # nᵀJ
+        push = stiffness * depth
+        if damping:
+            push -= damping * float(dot(along, v))
+            if push <= 0:
+                return torque
+        multiply(along, push, buffer)
+        return add(buffer, torque, buffer)
 
-    return frame_torque
+    return frame_drive
 
 
 def rollout(
@@ -104,12 +127,12 @@ def rollout(
 ) -> dict[str, np.ndarray]:
     """q, q̇, q̈, u at every sample (each (N, n)) of one trial from (q0, q̇0)."""
     settings = setup.settings
-    n, count, dt = setup.robot.nv, settings.samples, settings.dt
+    n, count = setup.robot.nv, settings.samples
     substeps = settings.substeps
-    h = dt / substeps
+    h = settings.dt / substeps
     model, data = setup.robot.model, setup.robot.model.createData()
-    aba = pin.aba
-    contact_torque = _contact_torque(setup)
+    aba, drive = pin.aba, _drive_torque(setup)
+    multiply, add, subtract, dot = np.multiply, np.add, np.subtract, np.dot
     kp, kv = setup.gains.stiffness, setup.gains.damping
     joint = setup.joint_samples
     # u_i = K_v(q̇_d − q̇) + K_p(q_d − q) + m_k = reference_part_i − [K_p K_v] y
@@ -120,44 +143,50 @@ def rollout(
 
     states = np.empty((count, 2 * n))
     accelerations = np.empty((count, n))
-    torques_u = np.empty((count, n))
+    applied = np.empty((count, n))  # u
     y = np.concatenate([q0, v0])
-    stage = np.empty(2 * n)  # y at an RK4 stage
-    slopes = np.empty((4, 2 * n))  # k1..k4 = (q̇, q̈) at the stages
-    half, full = 0.5 * h, h
+    y_q, y_v = y[:n], y[n:]
+    scaled, increment = np.empty(2 * n), np.empty(2 * n)
+    # One row per RK4 stage s: [q_s, q̇_s, q̈_s]. Row s holds the stage state y_s = (q_s, q̇_s)
+    # and, right after it in memory, the slope k_s = (q̇_s, q̈_s): no copies between stages.
+    stages = np.empty((4, 3 * n))
+    y2, y3, y4 = (row[: 2 * n] for row in stages[1:])
+    q2, q3, q4 = (row[:n] for row in stages[1:])
+    v1, v2, v3, v4 = (row[n : 2 * n] for row in stages)
+    a1, a2, a3, a4 = (row[2 * n :] for row in stages)
+    k1, k2, k3 = (row[n:] for row in stages[:3])
+    slopes = stages[:, n:]  # (4, 2n) k1..k4
+    pd, torque = np.empty(n), np.empty(n)
+    half = 0.5 * h
     weights = np.array([1.0, 2.0, 2.0, 1.0]) * (h / 6.0)
     limit2 = settings.runaway_speed**2
-    y_q, y_v, stage_q, stage_v = y[:n], y[n:], stage[:n], stage[n:]
-
-    def acceleration(q: np.ndarray, v: np.ndarray, torque: np.ndarray) -> np.ndarray:
-        extra = contact_torque(q, v)
-        return aba(model, data, q, v, torque if extra is None else torque + extra)
 
     for i in range(count):
-        torque = reference_part[i] - feedback @ y
-        # the applied torque u excludes the disturbance: u = torque + d
-        torques_u[i] = torque if d_k is None else torque + d_k[i]
+        dot(feedback, y, pd)
+        subtract(reference_part[i], pd, torque)
+        applied[i] = torque if d_k is None else torque + d_k[i]
         states[i] = y
-        first = acceleration(y_q, y_v, torque)
+        first = aba(model, data, y_q, y_v, drive(y_q, y_v, torque))
         accelerations[i] = first
         if i == count - 1:
             break
         for step in range(substeps):
-            slopes[0, :n] = y_v
-            slopes[0, n:] = first if step == 0 else acceleration(y_q, y_v, torque)
-            for s, c in ((1, half), (2, half), (3, full)):
-                np.multiply(slopes[s - 1], c, out=stage)
-                stage += y
-                slopes[s, :n] = stage_v
-                slopes[s, n:] = acceleration(stage_q, stage_v, torque)
-            y += weights @ slopes
-        if not float(y_v @ y_v) <= limit2:  # NaN, or a joint may be too fast
+            v1[:] = y_v
+            a1[:] = first if step == 0 else aba(model, data, y_q, y_v, drive(y_q, y_v, torque))
+            add(y, multiply(k1, half, scaled), y2)
+            a2[:] = aba(model, data, q2, v2, drive(q2, v2, torque))
+            add(y, multiply(k2, half, scaled), y3)
+            a3[:] = aba(model, data, q3, v3, drive(q3, v3, torque))
+            add(y, multiply(k3, h, scaled), y4)
+            a4[:] = aba(model, data, q4, v4, drive(q4, v4, torque))
+            add(y, dot(weights, slopes, increment), y)
+        if not dot(y_v, y_v) <= limit2:  # NaN, or a joint may be too fast
             _raise_divergence(setup, y, n, i + 1, trial)
     return {
         "q": np.ascontiguousarray(states[:, :n]),
         "v": np.ascontiguousarray(states[:, n:]),
         "a": accelerations,
-        "u": torques_u,
+        "u": applied,
     }
 
 

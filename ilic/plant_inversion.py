@@ -36,6 +36,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
+import pinocchio as pin
 import scipy.linalg
 from numpy.typing import ArrayLike
 
@@ -114,21 +115,42 @@ def admittance_correction(
     """(e, ė, ë) at the samples, each (N, m): M_m ë + C_m ė + (K_m + K̂_E χ(t)) e = w with
     e(0) = ė(0) = 0, χ the contact indicator; exact for w linear between samples."""
     count, m = w.shape
-    modes = {
-        False: _admittance_mode(impedance, impedance.stiffness, dt),
-        True: _admittance_mode(impedance, impedance.stiffness + contact_stiffness, dt),
-    }
-    inverse_inertia = np.linalg.inv(impedance.inertia)
-    damping = impedance.damping
-    e, ed, edd = np.zeros((count, m)), np.zeros((count, m)), np.zeros((count, m))
+    contact = np.asarray(contact, dtype=bool)
+    free = _admittance_mode(impedance, impedance.stiffness, dt)
+    touching = _admittance_mode(impedance, impedance.stiffness + contact_stiffness, dt)
+    # s_{i+1} = Φ_i s_i + b_i with the input part b_i for all samples at once
+    following = np.vstack([w[1:], w[-1:]])
+    inputs = np.where(
+        contact[:, None],
+        w @ touching.from_current.T + following @ touching.from_next.T,
+        w @ free.from_current.T + following @ free.from_next.T,
+    )
+    states = np.empty((count, 2 * m))
     state = np.zeros(2 * m)
     for i in range(count):
-        mode = modes[bool(contact[i])]
-        e[i], ed[i] = state[:m], state[m:]
-        edd[i] = inverse_inertia @ (w[i] - damping @ ed[i] - mode.stiffness @ e[i])
-        if i + 1 < count:
-            state = mode.transition @ state + mode.from_current @ w[i] + mode.from_next @ w[i + 1]
+        states[i] = state
+        state = (touching if contact[i] else free).transition @ state + inputs[i]
+    e, ed = states[:, :m], states[:, m:]
+    stiffness = np.where(contact[:, None, None], touching.stiffness, free.stiffness)
+    restoring = ed @ impedance.damping.T + np.einsum("inm,im->in", stiffness, e)
+    edd = (w - restoring) @ np.linalg.inv(impedance.inertia).T
     return e, ed, edd
+
+
+class ModelInertia:
+    """q → M(q) of a Pinocchio model (CRBA, symmetrised), for trusted configurations."""
+
+    def __init__(self, model: pin.Model) -> None:
+        self.model, self.data = model, model.createData()
+        self.upper = np.triu(np.ones((model.nv, model.nv), dtype=bool))  # what CRBA fills
+
+    def __call__(self, q: np.ndarray) -> np.ndarray:
+        return self.along(q[None])[0]
+
+    def along(self, qs: np.ndarray) -> np.ndarray:
+        """M(q_i) for every row of qs, shape (N, n, n)."""
+        raw = np.stack([pin.crba(self.model, self.data, q) for q in qs])
+        return np.where(self.upper, raw, raw.transpose(0, 2, 1))
 
 
 @dataclass(frozen=True)
@@ -187,7 +209,7 @@ class PlantInversionLaw:
             setup.impedance,
             setup.gains,
             setup.task,
-            setup.robot.mass_matrix if inertia is None else inertia,
+            ModelInertia(setup.robot.model) if inertia is None else inertia,
             rate,
             contact_stiffness,
             q_filter,
@@ -199,6 +221,8 @@ class PlantInversionLaw:
         n = self.task.robot.nv
         if not callable(self.inertia):
             return self.inertia
+        if isinstance(self.inertia, ModelInertia):
+            return self.inertia(q)
         value = check.finite_array(self.inertia(q), "inertia (M̂)")
         if value.shape != (n, n):
             raise InputError(f"inertia (M̂) must be ({n}, {n}), got shape {value.shape}")
@@ -231,8 +255,11 @@ class PlantInversionLaw:
         kp, kv = self.gains.stiffness, self.gains.damping
         environment = contact[:, None] * (e @ stiffness.T)  # K̂_E e, in contact only
         if isinstance(self.task, JointSpace) and self.task.dim == self.task.robot.nv:
-            inertia = [self.inertia_at(qi) for qi in q]
-            update = np.einsum("inm,im->in", np.stack(inertia), edd)
+            if isinstance(self.inertia, ModelInertia):
+                inertia = self.inertia.along(q)
+            else:
+                inertia = np.stack([self.inertia_at(qi) for qi in q])
+            update = np.einsum("inm,im->in", inertia, edd)
             update += ed @ kv.T + e @ kp.T + environment
         else:
             update = np.empty_like(m)

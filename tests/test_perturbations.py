@@ -107,11 +107,13 @@ def test_per_axis_cutoffs_filter_each_axis_on_its_own(setup) -> None:
 
 def test_learning_from_rig_sensors() -> None:
     """Issue 6: quantised encoders (TT3000 counts behind a 50:1 gear, ×4 decoding), 0.5 N
-    force noise. From FFT derivatives ŵ falls >= 10× on every joint in 25 trials; from
-    central differences it does not fall on joints 2–3 (measured 0.76×, 0.47×)."""
+    force noise. From FFT derivatives ŵ falls >= 10× on every joint in 25 trials, and the
+    motion approaches X_e; from central differences ŵ does not fall on joints 2–3."""
     experiment = tt3000_paper()
     fft = learn_with_sensing(experiment, rig_sensing("fft"), 25)
-    assert np.all(fft.reduction("seen") > 10.0)  # measured 15, 12.5, 18
+    assert np.all(fft.reduction("seen") > 10.0)  # measured 37, 12.5, 18
+    assert fft.reduction("true")[0] > 10.0  # joint 1 (18.5); joints 2-3: PD-loop chatter
+    assert np.all(fft.reduction("motion") > 5.0)  # measured 89, 6.0, 15
     central = learn_with_sensing(experiment, rig_sensing("central"), 12)
     assert np.all(central.reduction("seen")[1:] < 2.0)
     assert np.all(central.seen[-1, 1:] > 10 * fft.seen[-1, 1:])

@@ -9,7 +9,6 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-from scipy import signal
 
 from ilic.errors import InputError
 from ilic.experiments.tt3000 import Experiment
@@ -24,8 +23,9 @@ from ilic.sensing import EncoderQuantizer, ForceSensorNoise, Sensing
 GEAR_RATIO = 50
 QUADRATURE = 4
 FORCE_NOISE_STD = 0.5  # [N], Gaussian, on the contact axis (joint 1)
-#: FFT cutoffs per joint [Hz]: joint 1 keeps the contact onset; joints 2–3 move below 0.2 Hz
-RIG_DERIVATIVE_CUTOFF_HZ = (5.0, 2.0, 2.0)
+#: FFT cutoffs per joint [Hz]: joint 1's 10 µm counts allow 40 Hz, which resolves the release
+#: at t = 0 and the contact onset; joints 2–3 (5·10⁻⁵ rad counts) move below 0.2 Hz
+RIG_DERIVATIVE_CUTOFF_HZ = (40.0, 2.0, 2.0)
 RIG_VELOCITY_CUTOFF_HZ = 30.0  # the PD loop's on-line velocity filter
 
 BOUNDS = ("initial_state", "dynamics", "noise")
@@ -94,19 +94,19 @@ def rig_sensing(differentiation: str = "fft", *, gear_ratio: int = GEAR_RATIO) -
 
 @dataclass(frozen=True)
 class SensedLearning:
-    """Learning with rig sensing: per trial and axis, three sup-norms of the impedance error.
+    """Learning with rig sensing, per trial and axis.
 
-    ``seen``: ŵ, what the learning law computes from the sensors (the paper's Figs. 5–7);
-    ``learnable``: the true w low-passed at the derivative cutoffs (zero-phase order-4
-    Butterworth); ``true``: the true w at the samples. Both also hold the quantisation
-    chatter of the PD loop (non-repetitive, and aliased into the low band by sampling) and,
-    on joint 1, the release at t = 0, which a 5 Hz FFT filter does not resolve.
+    ``seen``: sup|ŵ|, the impedance error the learning law computes from the sensors (what
+    the paper's Figs. 5–7 show); ``true``: sup|w| of the true state at the samples, which
+    also holds the PD loop's quantisation chatter (non-repetitive: no feedforward removes
+    it);
+    ``motion``: sup|X_e − X_k|, the true motion against the ideal response (eqs. 21–22).
     """
 
     history: History
     seen: np.ndarray  # (K, m)
-    learnable: np.ndarray  # (K, m)
     true: np.ndarray  # (K, m)
+    motion: np.ndarray  # (K, m)
 
     def reduction(self, which: str = "seen") -> np.ndarray:
         """First trial over the mean of the last three, per axis."""
@@ -115,22 +115,13 @@ class SensedLearning:
 
 
 def learn_with_sensing(experiment: Experiment, sensing: Sensing, trials: int) -> SensedLearning:
-    """Learn ``trials`` trials of an experiment with ``sensing`` and report ŵ and w."""
+    """Learn ``trials`` trials of an experiment with ``sensing`` and report ŵ, w, X_e − X_k."""
     setup = replace(experiment.setup, sensing=sensing)
     history = learn(setup, experiment.law, trials, progress=False)
-    cutoffs = sensing.derivative_cutoff_hz
-    if cutoffs is None:
-        cutoffs = setup.settings.sampling_rate / 2
-    per_axis = cutoffs if isinstance(cutoffs, tuple) else (cutoffs,) * setup.task.dim
-    fs = setup.settings.sampling_rate
-    filters = [signal.butter(4, c, fs=fs, output="sos") for c in per_axis]
-    learnable = np.array([
-        [np.abs(signal.sosfiltfilt(sos, record.w[:, j], padtype="even")).max()
-         for j, sos in enumerate(filters)]
-        for record in history.trials
-    ])  # fmt: skip
+    ideal = experiment.ideal().position
+    motion = np.array([np.abs(ideal - record.x).max(axis=0) for record in history.trials])
     return SensedLearning(
-        history, history.error_norms("w_measured"), learnable, history.error_norms("w")
+        history, history.error_norms("w_measured"), history.error_norms("w"), motion
     )
 
 
