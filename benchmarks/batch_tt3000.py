@@ -19,7 +19,7 @@ from ilic.simulator import run_trial
 
 def main() -> None:
     base = tt3000_paper().setup
-    for size in (4, 16, 64):
+    for size in (4, 16, 64, 256):
         setups = [
             replace(
                 base, gains=FeedbackGains(base.gains.stiffness * (1 + 0.01 * b), base.gains.damping)

@@ -105,46 +105,69 @@ def run_trials(
                 disturbance[b] = drawn.dynamics
             noise[b] = drawn.noise
 
-    def contact_force(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        depth = offset - np.einsum("bn,bn->b", normal, q)
-        push = stiffness * depth - damping * np.einsum("bn,bn->b", normal, v)
-        push = np.where(depth > 0, np.maximum(push, 0.0), 0.0)
-        return push[:, None] * normal
+    # u_i = K_v(q̇_d − q̇) + K_p(q_d − q) + m_k = reference_part_i − [K_p K_v] y (as
+    # ilic.fast_rollout), with d_k subtracted for the torque the arm receives (eq. 45)
+    reference_part = (
+        np.einsum("bij,btj->bti", kv, v_ref) + np.einsum("bij,btj->bti", kp, q_ref) + m_all
+    )
+    driving_part = reference_part - disturbance
+    feedback = np.concatenate([kp, kv], axis=2)  # (B, n, 2n)
+    spring = stiffness[:, None] * normal  # k n per trial
+    damped = bool(np.any(damping))
+    multiply, add, subtract, maximum = np.multiply, np.add, np.subtract, np.maximum
 
-    def acceleration(
-        q: np.ndarray, v: np.ndarray, torque: np.ndarray, force: np.ndarray | None = None
-    ) -> np.ndarray:
-        drive = torque + (contact_force(q, v) if force is None else force)
-        return pin.abaInParallel(threads, pool, q.T.copy(), v.T.copy(), drive.T.copy()).T
+    def contact_force(q: np.ndarray, v: np.ndarray, force_out: np.ndarray) -> None:
+        """force_out = k_E of each trial's plane (it pushes, never pulls), (B, n)."""
+        depth = offset - (q * normal).sum(axis=1)
+        if damped:
+            push = stiffness * depth - damping * (v * normal).sum(axis=1)
+            push = np.where(depth > 0, maximum(push, 0.0), 0.0)
+            multiply(push[:, None], normal, force_out)
+        else:
+            multiply(maximum(depth, 0.0)[:, None], spring, force_out)
+
+    force, drive_torque = np.empty((batch, n)), np.empty((batch, n))
+
+    def acceleration(q: np.ndarray, v: np.ndarray, torque: np.ndarray, out: np.ndarray) -> None:
+        contact_force(q, v, force)
+        add(torque, force, drive_torque)
+        out[:] = pin.abaInParallel(threads, pool, q.T, v.T, drive_torque.T).T
 
     out = {k: np.empty((batch, count, n)) for k in ("q", "v", "a", "u", "force")}
     h = dt / settings.substeps
+    half = 0.5 * h
+    weights = np.array([1.0, 2.0, 2.0, 1.0]) * (h / 6.0)
+    y = np.concatenate([q, v], axis=1)  # (B, 2n)
+    y_q, y_v = y[:, :n], y[:, n:]
+    # one block per RK4 stage: [q_s, q̇_s, q̈_s]; y_s = (q_s, q̇_s), slope k_s = (q̇_s, q̈_s)
+    stages = np.empty((4, batch, 3 * n))
+    y2, y3, y4 = (block[:, : 2 * n] for block in stages[1:])
+    q2, q3, q4 = (block[:, :n] for block in stages[1:])
+    v1, v2, v3, v4 = (block[:, n : 2 * n] for block in stages)
+    a1, a2, a3, a4 = (block[:, 2 * n :] for block in stages)
+    k1, k2, k3 = (block[:, n:] for block in stages[:3])
+    scaled, torque = np.empty((batch, 2 * n)), np.empty((batch, n))
+    limit = settings.runaway_speed
     for i in range(count):
-        u = (
-            np.einsum("bij,bj->bi", kv, v_ref[:, i] - v)
-            + np.einsum("bij,bj->bi", kp, q_ref[:, i] - q)
-            + m_all[:, i]
-        )
-        torque = u - disturbance[:, i]
-        force = contact_force(q, v)
-        a1 = acceleration(q, v, torque, force)
-        out["q"][:, i], out["v"][:, i], out["a"][:, i], out["u"][:, i] = q, v, a1, u
-        out["force"][:, i] = force
+        subtract(driving_part[:, i], np.matmul(feedback, y[:, :, None])[:, :, 0], torque)
+        acceleration(y_q, y_v, torque, a1)
+        out["q"][:, i], out["v"][:, i], out["a"][:, i] = y_q, y_v, a1
+        out["u"][:, i], out["force"][:, i] = torque + disturbance[:, i], force
         if i == count - 1:
             break
         for step in range(settings.substeps):
+            v1[:] = y_v
             if step:
-                a1 = acceleration(q, v, torque)
-            q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
-            a2 = acceleration(q2, v2, torque)
-            q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
-            a3 = acceleration(q3, v3, torque)
-            q4, v4 = q + h * v3, v + h * a3
-            a4 = acceleration(q4, v4, torque)
-            q = q + h / 6.0 * (v + 2 * v2 + 2 * v3 + v4)
-            v = v + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
-        speed = np.abs(v).max(axis=1)
-        bad = ~np.isfinite(speed) | (speed > settings.runaway_speed)
+                acceleration(y_q, y_v, torque, a1)
+            add(y, multiply(k1, half, scaled), y2)
+            acceleration(q2, v2, torque, a2)
+            add(y, multiply(k2, half, scaled), y3)
+            acceleration(q3, v3, torque, a3)
+            add(y, multiply(k3, h, scaled), y4)
+            acceleration(q4, v4, torque, a4)
+            y += np.tensordot(weights, stages[:, :, n:], axes=1)
+        speed = np.abs(y_v).max(axis=1)
+        bad = ~np.isfinite(speed) | (speed > limit)
         if bad.any():
             b = int(np.argmax(bad))
             raise DivergenceError(
