@@ -71,14 +71,18 @@ def floor(setup, record, fast: bool) -> float:
             for _ in range(samples):
                 full_kinematics()
 
-    return best_of(3, loop)
+    return best_of(1, loop)
 
 
-def case(name: str, setup, implementation: str) -> dict:
+def case(name: str, setup, implementation: str, rounds: int = 5) -> dict:
+    """Trial and floor timed in alternation, ``rounds`` times each; the best of each."""
     fast = implementation == "fast" and supports(setup, encoders_in_loop=False)
     record = run_trial(setup, implementation=implementation)
-    trial = best_of(3, lambda: run_trial(setup, implementation=implementation))
-    base = floor(setup, record, fast)
+    trials, bases = [], []
+    for _ in range(rounds):
+        trials.append(best_of(1, lambda: run_trial(setup, implementation=implementation)))
+        bases.append(floor(setup, record, fast))
+    trial, base = min(trials), min(bases)
     return {"case": name, "path": "fast" if fast else "reference", "joints": setup.robot.nv,
             "task": setup.task.label, "samples": setup.settings.samples,
             "contact_fraction": round(float(record.contact.mean()), 3),

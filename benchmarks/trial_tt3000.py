@@ -32,8 +32,6 @@ def main() -> None:
     setup, law = experiment.setup, experiment.law
     settings = setup.settings
     record = run_trial(setup)
-    trial = best_of(3, lambda: run_trial(setup))
-    reference = best_of(3, lambda: run_trial(setup, implementation="reference"))
     # RK4: 4 evaluations per substep; the first stage reuses the record's evaluation
     evaluations = settings.samples * 4 * settings.substeps
     model = setup.robot.model
@@ -44,7 +42,16 @@ def main() -> None:
         for _ in range(evaluations):
             pin.aba(model, data, q, v, tau)
 
-    floor = best_of(3, floor_loop)
+    # timed in alternation (the machine's speed drifts), the best of five rounds each
+    rounds = [
+        (
+            best_of(1, lambda: run_trial(setup)),
+            best_of(1, floor_loop),
+            best_of(1, lambda: run_trial(setup, implementation="reference")),
+        )
+        for _ in range(5)
+    ]
+    trial, floor, reference = (min(column) for column in zip(*rounds, strict=True))
     update = best_of(5, lambda: law.update(record, settings.sampling_rate))
     machine = f"{platform.machine()} {platform.python_version()}"
     print(json.dumps({

@@ -98,6 +98,9 @@ def _drive_torque(setup: Setup) -> DriveTorque:
     n0, n1, n2 = normal.tolist()
     forward, update_frame = pin.forwardKinematics, pin.updateFramePlacement
     frame_jacobian, dot = pin.computeFrameJacobian, np.dot
+    nonzero = np.flatnonzero(normal)
+    axis = int(nonzero[0]) if len(nonzero) == 1 else None  # a plane normal to one world axis
+    sign = float(normal[axis]) if axis is not None else 1.0  # nᵀJ = sign · J[axis]
 
     def frame_drive(q: np.ndarray, v: np.ndarray, torque: np.ndarray) -> np.ndarray:
         forward(model, data, q)
@@ -105,13 +108,14 @@ def _drive_torque(setup: Setup) -> DriveTorque:
         depth = offset - (n0 * x0 + n1 * x1 + n2 * x2)
         if depth <= 0:
             return torque
-        along = dot(normal, frame_jacobian(model, data, q, frame, _WORLD_ALIGNED)[:3])  # nᵀJ
+        jac = frame_jacobian(model, data, q, frame, _WORLD_ALIGNED)
+        along = jac[axis] if axis is not None else dot(normal, jac[:3])  # nᵀJ / sign
         push = stiffness * depth
         if damping:
-            push -= damping * float(dot(along, v))
+            push -= damping * sign * float(dot(along, v))
             if push <= 0:
                 return torque
-        multiply(along, push, buffer)
+        multiply(along, sign * push, buffer)
         return add(buffer, torque, buffer)
 
     return frame_drive

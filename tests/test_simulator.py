@@ -206,8 +206,10 @@ def test_fast_rollout_equals_the_reference_loop(tt3000, environment) -> None:
         assert 0 < fast.contact.sum() < 600
 
 
-def test_fast_rollout_on_a_cartesian_task(panda) -> None:
-    """Panda hand position pressing into a damped table, fast path against the reference."""
+@pytest.mark.parametrize("normal", [(0.0, 0.2, 1.0), (0.0, 0.0, 1.0), (0.0, 0.0, -1.0)])
+def test_fast_rollout_on_a_cartesian_task(panda, normal) -> None:
+    """Panda hand position pressing into a damped plane (tilted, or normal to z either
+    way), fast path against the reference."""
     q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8])
     task = ilic.FramePosition(panda, "panda_hand")
     waypoints = [[(0.0, v), (0.3, v + 0.1 * (j % 2))] for j, v in enumerate(q0)]
@@ -216,7 +218,7 @@ def test_fast_rollout_on_a_cartesian_task(panda) -> None:
         FeedbackGains(400.0 * panda.mass_matrix(q0), 40.0 * panda.mass_matrix(q0)),
         PiecewiseQuintic.from_waypoints(waypoints, 0.6), TrialSettings(500.0, 300),
     )  # fmt: skip
-    normal = np.array([0.0, 0.2, 1.0]) / np.hypot(0.2, 1.0)
+    normal = np.array(normal) / np.linalg.norm(normal)
     offset = float(np.median(run_trial(setup).x @ normal))
     setup = replace(setup, environment=CompliantSurface(normal, offset, 2000.0, damping=20.0))
     assert ilic.fast_rollout.supports(setup, encoders_in_loop=False)
