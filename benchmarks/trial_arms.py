@@ -18,10 +18,10 @@ Floors (one JSON line per case, ``ratio`` = trial / floor):
 from __future__ import annotations
 
 import json
-import time
 from dataclasses import replace
 
 import pinocchio as pin
+from _timing import best_of
 
 from ilic.experiments import panda_table, tt3000_paper, ur5_table
 from ilic.fast_rollout import supports
@@ -29,15 +29,6 @@ from ilic.setup import TrialSettings
 from ilic.simulator import run_trial
 
 WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-
-
-def best_of(repeats: int, function) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def floor(setup, record, fast: bool) -> float:

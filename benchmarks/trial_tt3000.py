@@ -9,22 +9,13 @@ from __future__ import annotations
 
 import json
 import platform
-import time
 
 import numpy as np
 import pinocchio as pin
+from _timing import best_of
 
 from ilic.experiments import tt3000_paper
 from ilic.simulator import run_trial
-
-
-def best_of(repeats: int, function) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def main() -> None:
