@@ -3,9 +3,9 @@
 Eq. 16 with a constant or configuration-dependent L converges monotonically only where
 ‖I + H(jω) L‖ < 1 at every frequency, H being the map m → w of the closed loop
 (:mod:`ilic.convergence`). When the PD loop is much stiffer than the target (a heavy axis
-under gravity), H swings from K_m K_p⁻¹ at DC to M_m M⁻¹ at high frequency through a phase
-of about +90°, and no constant L works without a Q-filter that then leaves the fast parts
-of w unlearned. This law replaces L by the operator that inverts the linearised loop:
+under gravity), H swings from −K_m K_p⁻¹ at DC to −M_m M⁻¹ at high frequency through a
+phase excursion of about 90°, and no constant L works without a Q-filter that then leaves
+the fast parts of w unlearned. This law replaces L by the operator that inverts the linearised loop:
 
 1. w_k is passed through the target admittance coupled to the environment,
    M_m ë + C_m ė + (K_m + K̂_E) e = w_k, with K̂_E only while in contact: e(t) is the task
@@ -24,9 +24,9 @@ terms are not inverted (their linearisation is a small part of the loop); the ZO
 sampling makes the inversion approximate at the highest frequencies.
 
 The model it needs is the one eq. 17 already needs: a nominal inertia M̂ (by default the
-URDF model's M(q)). The environment stiffness K̂_E is identified from each trial's own
-measured force and position in contact (:func:`estimate_contact_stiffness`), so no
-environment model is given.
+URDF model's M(q)). The environment stiffness K̂_E is identified from each trial's recorded
+force and position in contact (:func:`estimate_contact_stiffness`), so no environment model
+is given; a simulated record holds the exact F and X, a rig's log its measured ones.
 """
 
 from __future__ import annotations
@@ -54,23 +54,31 @@ InertiaModel = np.ndarray | Callable[[np.ndarray], ArrayLike]
 def estimate_contact_stiffness(
     position: np.ndarray, force: np.ndarray, contact: np.ndarray
 ) -> np.ndarray:
-    """K̂_E (m, m), symmetric positive semi-definite, from the samples in contact.
+    """K̂_E = k n nᵀ (m, m) of a frictionless surface, from the samples in contact.
 
-    Fits F ≈ f₀ − K X by least squares over the contact samples (task coordinates),
-    then keeps the symmetric part with negative eigenvalues set to 0. Fewer than
-    m + 2 contact samples (nothing to identify) give K̂_E = 0.
+    The normal n is the force's principal direction over the contact samples (task
+    coordinates); k > 0 is the least-squares slope of n·F ≈ f₀ − k n·X. A full
+    regression of F on X would be ill-conditioned: along a reference the coordinates move
+    together, and force-sensor noise then swamps the cross terms. Fewer than 3 contact
+    samples, or a fitted k <= 0, give K̂_E = 0 (nothing to identify).
     """
     x, f = np.asarray(position, dtype=float), np.asarray(force, dtype=float)
     rows = np.asarray(contact, dtype=bool)
+    if x.ndim != 2 or f.shape != x.shape or rows.shape != x.shape[:1]:
+        raise InputError(
+            "estimate_contact_stiffness needs position and force of shape (N, m) and contact "
+            f"of shape (N,), got {x.shape}, {f.shape}, {rows.shape}"
+        )
     m = x.shape[1]
-    if rows.sum() < m + 2:
+    if rows.sum() < 3:
         return np.zeros((m, m))
-    design = np.hstack([np.ones((int(rows.sum()), 1)), -x[rows]])
-    coefficients, *_ = np.linalg.lstsq(design, f[rows], rcond=None)
-    fitted = coefficients[1:].T  # F = f0 − K X  →  K[i, j] = −∂F_i/∂X_j
-    symmetric = 0.5 * (fitted + fitted.T)
-    values, vectors = np.linalg.eigh(symmetric)
-    return (vectors * np.clip(values, 0.0, None)) @ vectors.T
+    normal = np.linalg.svd(f[rows], full_matrices=False)[2][0]  # principal force direction
+    along_force, along_position = f[rows] @ normal, x[rows] @ normal
+    if along_position.std() == 0:
+        return np.zeros((m, m))
+    design = np.column_stack([np.ones(len(along_position)), -along_position])
+    (_, slope), *_ = np.linalg.lstsq(design, along_force, rcond=None)
+    return max(float(slope), 0.0) * np.outer(normal, normal)
 
 
 @dataclass(frozen=True)
@@ -155,8 +163,12 @@ class ModelInertia:
 
 @dataclass(frozen=True)
 class PlantInversionLaw:
-    """m_{k+1} = m_k + Q[γ D̂ (Z + K̂_E)⁻¹ w_k] (module docstring), a shaped eq. 16.
+    """m_{k+1} = m_k + Q[γ D̂(s) (Z(s) + K̂_E)⁻¹ w_k], a shaped eq. 16 (module docstring):
+    Z(s) = M_m s² + C_m s + K_m is the target impedance, D̂(s) = M̂ s² + K_v s + K_p + JᵀK̂_E J
+    the nominal PD loop with the environment, J⁺ mapping task corrections to joints.
 
+    It inverts the loop of the gains it is built with (``for_setup`` copies a setup's);
+    the environment's damping and inertia are not modelled (K̂_E is a stiffness).
     ``inertia`` is the nominal joint-space M̂ (n, n) or a function q → M̂(q);
     ``rate`` γ ∈ (0, 2) is the per-trial contraction 1 − γ of the linearised update;
     ``contact_stiffness`` is K̂_E (m, m), or ``"estimate"`` to identify it from each
@@ -190,9 +202,13 @@ class PlantInversionLaw:
                 raise InputError(
                     f"contact_stiffness must be a matrix, 'estimate' or None, got {stiffness!r}"
                 )
-            object.__setattr__(
-                self, "contact_stiffness", check.square_matrix(stiffness, m, "contact_stiffness")
-            )
+            matrix = check.square_matrix(stiffness, m, "contact_stiffness")
+            if not np.allclose(matrix, matrix.T) or np.linalg.eigvalsh(matrix).min() < -1e-12:
+                raise InputError(
+                    "contact_stiffness must be symmetric positive semi-definite (a surface that "
+                    "pushes back); else the admittance M_m s² + C_m s + K_m + K̂_E may be unstable"
+                )
+            object.__setattr__(self, "contact_stiffness", matrix)
 
     @classmethod
     def for_setup(
@@ -254,7 +270,9 @@ class PlantInversionLaw:
         e, ed, edd = admittance_correction(self.impedance, w, contact, stiffness, dt)
         kp, kv = self.gains.stiffness, self.gains.damping
         environment = contact[:, None] * (e @ stiffness.T)  # K̂_E e, in contact only
-        if isinstance(self.task, JointSpace) and self.task.dim == self.task.robot.nv:
+        if isinstance(self.task, JointSpace) and list(self.task.axes) == list(
+            range(self.task.robot.nv)
+        ):  # X = q, J = I
             if isinstance(self.inertia, ModelInertia):
                 inertia = self.inertia.along(q)
             else:

@@ -435,6 +435,8 @@ class Sensing:
             if value is None:
                 continue
             per_axis = name == "derivative_cutoff_hz" and isinstance(value, tuple | list)
+            if per_axis and any(v is None for v in value):
+                raise InputError(f"{name} must give a cutoff for every axis, got {value!r}")
             numbers = [_scalar(v, name) for v in (value if per_axis else [value])]
             for number in numbers:
                 if not number > 0:

@@ -1,4 +1,4 @@
-"""Batched trials equal the one-by-one simulator (the fast path against the plain one)."""
+"""Batched trials equal the one-by-one simulator (ilic.run_trial) to rounding."""
 
 from __future__ import annotations
 

@@ -70,8 +70,23 @@ def test_contact_stiffness_identified_from_a_plane() -> None:
         estimate_contact_stiffness(x, force, contact), 5000.0 * np.outer(normal, normal), atol=1e-8
     )
     few = np.zeros(400, dtype=bool)
-    few[:4] = True
+    few[np.flatnonzero(contact)[:2]] = True
     assert not estimate_contact_stiffness(x, force, few).any()  # nothing to identify
+
+
+def test_contact_stiffness_from_noisy_force_along_a_reference(free_tt3000) -> None:
+    """Along a reference the joints move together (a full regression of F on X is then
+    ill-conditioned); with 0.5 N force noise the normal's stiffness is still found to 1 %."""
+    q = free_tt3000.joint_samples.position
+    plane = -0.02
+    contact = q[:, 0] < plane
+    assert contact.sum() > 100
+    force = np.zeros_like(q)
+    force[contact, 0] = 3000.0 * (plane - q[contact, 0])
+    noisy = force + np.random.default_rng(0).normal(0.0, 0.5, force.shape) * [1.0, 0.0, 0.0]
+    k = estimate_contact_stiffness(q, noisy, contact)
+    assert k[0, 0] == pytest.approx(3000.0, rel=0.01)
+    assert np.abs(k[1:]).max() < 1e-6 * k[0, 0] and np.abs(k[:, 1:]).max() < 1e-6 * k[0, 0]
 
 
 @pytest.fixture(scope="module")
@@ -140,3 +155,33 @@ def test_bad_input(free_tt3000) -> None:
     law = PlantInversionLaw.for_setup(free_tt3000, inertia=lambda q: np.eye(2))
     with pytest.raises(InputError, match=r"inertia \(M̂\) must be \(3, 3\)"):
         law.inertia_at(np.zeros(3))
+
+
+def test_permuted_joint_space_uses_the_jacobian(free_tt3000) -> None:
+    """X = q in another order (J a permutation): the update equals the identity case's,
+    reordered to joints."""
+    from ilic.task_space import JointSpace
+
+    law = PlantInversionLaw.for_setup(free_tt3000)
+    rng = np.random.default_rng(2)
+    count = free_tt3000.settings.samples
+    q = free_tt3000.joint_samples.position
+    w = rng.normal(0.0, 1.0, (count, 3))
+    none = np.zeros(count, dtype=bool)
+    zeros = np.zeros((count, 3))
+    plain = law.step(q, q, zeros, none, w, zeros, 244.0)
+    order = [1, 0, 2]
+    permuted = PlantInversionLaw(
+        TargetImpedance(*(np.diag(np.diag(getattr(free_tt3000.impedance, f))[order])
+                          for f in ("inertia", "damping", "stiffness"))),
+        free_tt3000.gains, JointSpace(free_tt3000.robot, order), law.inertia,
+    )  # fmt: skip
+    again = permuted.step(q, q[:, order], zeros, none, w[:, order], zeros, 244.0)
+    np.testing.assert_allclose(again, plain, atol=1e-9)
+
+
+def test_bad_contact_stiffness_and_estimate_input(free_tt3000) -> None:
+    with pytest.raises(InputError, match="symmetric positive semi-definite"):
+        PlantInversionLaw.for_setup(free_tt3000, contact_stiffness=-np.eye(3))
+    with pytest.raises(InputError, match=r"needs position and force of shape \(N, m\)"):
+        estimate_contact_stiffness(np.zeros(5), np.zeros(5), np.zeros(5, dtype=bool))

@@ -228,7 +228,7 @@ def test_fast_rollout_on_a_cartesian_task(panda, normal) -> None:
 
 
 def test_fast_rollout_applies_only_where_it_is_exact(tt3000, panda) -> None:
-    """Environment inertia (eq. 27), user models, poses and encoders use the reference loop."""
+    """Environment inertia (eq. 27), user models and encoders use the reference loop."""
     supports = ilic.fast_rollout.supports
     plane = CompliantSurface([1.0, 0.0, 0.0], -0.01, 3000.0)
     assert supports(make_setup(tt3000, plane), encoders_in_loop=False)

@@ -79,6 +79,8 @@ def rig_sensing(differentiation: str = "fft", *, gear_ratio: int = GEAR_RATIO) -
     """The TT3000 rig's sensing (module constants): quantised encoders in the PD loop and
     for learning, force noise, derivatives by ``"fft"`` or ``"central"`` differences;
     ``gear_ratio=1`` with no quadrature takes the paper's counts as per joint revolution."""
+    if not isinstance(gear_ratio, int) or gear_ratio < 1:
+        raise InputError(f"gear_ratio must be an integer >= 1, got {gear_ratio!r}")
     multiplier = gear_ratio * QUADRATURE if gear_ratio > 1 else 1
     encoders = EncoderQuantizer.from_counts(
         [None, 600 * multiplier, 800 * multiplier], [0.01044e-3, None, None]

@@ -22,10 +22,10 @@ designs for the SI model are provided.
 
 - joints 2 and 3: PD gains matched to the target, K_p = M̄ M_m⁻¹K_m,
   K_v = M̄ M_m⁻¹C_m, so the PD loop has the target's dynamics and the m → w map is
-  nearly the constant M_m M⁻¹; L = ½ M̄ M_m⁻¹ gives eq. 17's p ≈ ½.
+  nearly the constant −M_m M⁻¹; L = ½ M̄ M_m⁻¹ gives eq. 17's p ≈ ½.
 - joint 1: a matched gain (K_m m11/M_m = 480 N/m) would sag 0.6 m, so K_p is stiff
-  with K_v = K_p C_m/K_m. H(s), the m → w map, then spans K_m/K_p ≈ 0.05 at DC to
-  M_m/M ≈ 1.7 at high frequency with a phase near +90° between √(K_m/M_m) and
+  with K_v = K_p C_m/K_m. H(s), the m → w map, then spans −K_m/K_p ≈ −0.05 at DC to
+  −M_m/M ≈ −1.7 at high frequency with a phase excursion near 90° between √(K_m/M_m) and
   √(K_p/M) (design note 2), so no constant L converges monotonically unfiltered: the
   update is Q-filtered (order-8 zero-phase Butterworth at 0.75 Hz) with L = 4, and
   the contact-onset kink above the Q passband is never learned (X_e − X_k stalls
@@ -98,7 +98,10 @@ class Experiment:
         """The constant or q-dependent L that eq. 17 checks for this experiment's law."""
         if isinstance(self.law, PlantInversionLaw):
             return self.law.feedthrough_law()
-        assert isinstance(self.law, LearningLaw)
+        if not isinstance(self.law, LearningLaw):
+            raise InputError(
+                f"eq. 17 needs a LearningLaw or a PlantInversionLaw, got {type(self.law).__name__}"
+            )
         return self.law
 
 
