@@ -397,6 +397,11 @@ def learn_init(argv: Sequence[str]) -> int:
     parser = _gain_parser("ilic learn-init", learn_init.__doc__ or "")
     parser.add_argument("--L", help="constant learning gain L (n×m)")
     parser.add_argument("--gamma", type=float, help="model-based L(q) = γ R J⁺ (M_m + M_E)⁻¹")
+    parser.add_argument("--inversion", type=float, metavar="GAMMA",
+                        help="plant-inversion law at rate γ (ilic.plant_inversion); needs the "
+                             "rig's --Kp and --Kv")  # fmt: skip
+    parser.add_argument("--contact-threshold", type=float, default=1.0,
+                        help="with --inversion: |F| above it is contact (default 1)")  # fmt: skip
     parser.add_argument("--cutoff", type=float, default=5.0,
                         help="FFT cutoff for the off-line Ẋ, Ẍ [Hz] (default 5)")  # fmt: skip
     parser.add_argument("--q-cutoff", default=None, help="Q-filter cutoff [Hz], or one per joint")
@@ -406,10 +411,24 @@ def learn_init(argv: Sequence[str]) -> int:
     from ilic.logged_learning import Learner
 
     setup, paper_gain = _gain_setup(args)
-    if (args.L is None) == (args.gamma is None) and paper_gain is None:
-        raise _BadInput("give exactly one of --L and --gamma")
-    if args.gamma is not None:
-        spec: dict[str, Any] = {"kind": "model_based", "gamma": args.gamma}
+    chosen = [name for name in ("L", "gamma", "inversion") if getattr(args, name) is not None]
+    if len(chosen) > 1 or (not chosen and paper_gain is None):
+        raise _BadInput("give exactly one of --L, --gamma and --inversion")
+    if args.inversion is not None:
+        if args.Kp is None or args.Kv is None:
+            raise _BadInput("--inversion needs the rig's PD gains --Kp and --Kv")
+        if not 0 < args.inversion < 2:
+            raise _BadInput(f"--inversion (γ) must be in (0, 2), got {args.inversion}")
+        if not args.contact_threshold >= 0:
+            raise _BadInput(f"--contact-threshold must be >= 0, got {args.contact_threshold}")
+        gains = setup.gains
+        spec: dict[str, Any] = {
+            "kind": "plant_inversion", "rate": args.inversion,
+            "Kp": gains.stiffness.tolist(), "Kv": gains.damping.tolist(),
+            "contact_threshold": args.contact_threshold,
+        }  # fmt: skip
+    elif args.gamma is not None:
+        spec = {"kind": "model_based", "gamma": args.gamma}
     else:
         gain = paper_gain if args.L is None else _parse_gain(args.L, setup.robot.nv, setup.task.dim)
         spec = {"kind": "constant", "L": np.asarray(gain).tolist()}

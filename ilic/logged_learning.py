@@ -30,10 +30,11 @@ from ilic.errors import HistoryError, IlicError, InputError
 from ilic.gains import model_based_gain
 from ilic.impedance import TargetImpedance
 from ilic.learning import LearningLaw, QFilter
+from ilic.plant_inversion import ModelInertia, PlantInversionLaw
 from ilic.records import save_npz_atomically
 from ilic.robot import RobotModel, load_robot
 from ilic.sensing import fft_derivatives
-from ilic.setup import Setup
+from ilic.setup import FeedbackGains, Setup
 from ilic.task_space import FramePose, TaskSpace, make_task_space
 
 STATE_FORMAT = "ilic-learner-1"
@@ -141,8 +142,10 @@ class Learner:
     def from_setup(
         cls, setup: Setup, law_spec: dict[str, Any], derivative_cutoff_hz: float
     ) -> Learner:
-        """A new learner for a setup; ``law_spec`` is ``{"kind": "constant", "L": [[...]]}``
-        or ``{"kind": "model_based", "gamma": γ}``, optionally with ``"q_cutoff_hz"``."""
+        """A new learner for a setup; ``law_spec`` is ``{"kind": "constant", "L": [[...]]}``,
+        ``{"kind": "model_based", "gamma": γ}`` or ``{"kind": "plant_inversion", "rate": γ,
+        "Kp": [[...]], "Kv": [[...]], "contact_threshold": F_c}`` (the rig's PD gains; the
+        log's samples with |F| > F_c count as contact), optionally with ``"q_cutoff_hz"``."""
         ref = setup.task_samples
         reference = {
             "x_ref": ref.position,
@@ -162,7 +165,7 @@ class Learner:
         learner._setup = setup
         return learner
 
-    def _law(self) -> LearningLaw:
+    def _law(self) -> LearningLaw | PlantInversionLaw:
         spec = self.law_spec
         q_filter = None
         if spec.get("q_cutoff_hz"):
@@ -176,6 +179,12 @@ class Learner:
         if spec["kind"] == "model_based":
             setup = getattr(self, "_setup", None) or self._minimal_setup()
             return LearningLaw(model_based_gain(setup, float(spec["gamma"])), q_filter)
+        if spec["kind"] == "plant_inversion":
+            gains = FeedbackGains(np.asarray(spec["Kp"]), np.asarray(spec["Kv"]))
+            return PlantInversionLaw(
+                self.impedance, gains, self.task, ModelInertia(self.robot.model),
+                float(spec["rate"]), "estimate", q_filter,
+            )  # fmt: skip
         raise InputError(f"unknown learning-law kind {spec['kind']!r}")
 
     def _minimal_setup(self) -> Setup:
@@ -217,7 +226,14 @@ class Learner:
     def step(self, log: TrialLog, *, resample: bool = False) -> np.ndarray:
         """m_{k+1} = m_k + Q[L(q_k) w_k] from a logged trial; updates the learner in memory."""
         w, x, log = self.impedance_error(log, resample=resample)
-        following = self.law.step(log.q, w, self.feedforward, self.sampling_rate)
+        if isinstance(self.law, PlantInversionLaw):
+            threshold = float(self.law_spec.get("contact_threshold", 0.0))
+            contact = np.linalg.norm(log.force, axis=1) > threshold
+            following = self.law.step(
+                log.q, x, log.force, contact, w, self.feedforward, self.sampling_rate
+            )
+        else:
+            following = self.law.step(log.q, w, self.feedforward, self.sampling_rate)
         self.norms["sup_w"].append(np.abs(w).max(axis=0).tolist())
         self.norms["rms_w"].append(np.sqrt((w**2).mean(axis=0)).tolist())
         self.norms["sup_reference_error"].append(

@@ -166,3 +166,40 @@ def test_cli_round_trip(tmp_path, capsys) -> None:
     assert main(["learn-step", "--log", str(bad), "--state", str(state), "--out", str(out)]) == 2
     assert "missing columns" in capsys.readouterr().err
     assert state.read_bytes() == before
+
+
+def test_plant_inversion_from_logs_learns_like_the_simulator(tmp_path, capsys) -> None:
+    """``learn-init --inversion``: logged trials (exact positions and force, FFT derivatives
+    in both) give the in-simulator plant-inversion law's feedforward, trial after trial."""
+    from ilic.cli import main
+    from ilic.plant_inversion import PlantInversionLaw
+
+    setup = replace(tt3000_paper().setup, sensing=Sensing(derivative_cutoff_hz=CUTOFF))
+    kp, kv = setup.gains.stiffness, setup.gains.damping
+
+    def matrix(a: np.ndarray) -> str:
+        return ";".join(",".join(repr(float(v)) for v in row) for row in a)
+
+    state = tmp_path / "learner.npz"
+    common = ["learn-init", "--Mm", "50,40,40", "--Cm", "200,200,200", "--Km", "800,1000,1000",
+              "--cutoff", str(CUTOFF), "--out", str(state)]  # fmt: skip
+    assert main([*common, "--inversion", "0.5"]) == 2  # no PD gains
+    assert "--inversion needs the rig's PD gains --Kp and --Kv" in capsys.readouterr().err
+    assert main([*common, "--inversion", "0.5", "--L", "1,1,1"]) == 2
+    assert "exactly one of --L, --gamma and --inversion" in capsys.readouterr().err
+    gains = ["--Kp", matrix(kp), "--Kv", matrix(kv)]
+    assert main([*common, "--inversion", "0.5", *gains, "--contact-threshold", "0"]) == 0
+    law = PlantInversionLaw.for_setup(setup, 0.5)
+    joints, axes = setup.robot.joint_names, setup.task.axis_names
+    m_sim = np.zeros((setup.settings.samples, 3))
+    for k in range(3):
+        record = run_trial(setup, m_sim, trial=k)
+        path = write_log(tmp_path / f"t{k}.csv", TrialLog(record.time, record.q, record.force),
+                         joints, axes)  # fmt: skip
+        learner = Learner.load(state)
+        m_log = learner.step(read_log(path, joints, axes))
+        learner.save(state)
+        m_sim = law.update(record, setup.settings.sampling_rate)
+        np.testing.assert_allclose(m_log, m_sim, rtol=1e-7, atol=1e-7 * np.abs(m_sim).max())
+    sup = np.array(Learner.load(state).norms["sup_w"])
+    assert np.all(sup[-1] < 0.3 * sup[0])
