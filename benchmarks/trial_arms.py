@@ -6,13 +6,13 @@ dynamics and kinematics evaluations the trial performs, measured in the same run
 
 Floors (one JSON line per case, ``ratio`` = trial / floor):
 
-- fast path (``ilic.fast_rollout``, joint space or a frame position, planes without
+- fast path (``ilic.fast_rollout``: joint space, a frame position or pose, planes without
   inertia): per RK4 stage ABA, plus forward kinematics and the frame placement for a
   frame task, plus the frame Jacobian on stages in contact; per sample the task
   kinematics (X, J, J̇q̇) of the record;
-- reference path (``run_trial(implementation="reference")``, and every pose task):
-  per RK4 stage ABA plus the full task kinematics (forward kinematics with q̇, joint
-  Jacobians, frame acceleration).
+- reference path (``run_trial(implementation="reference")``): per RK4 stage ABA plus the
+  full task kinematics (forward kinematics with q̇, joint Jacobians, frame acceleration;
+  for a pose also log₃, Jlog₃ and the local Jacobian and acceleration).
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ from ilic.experiments import panda_table, tt3000_paper, ur5_table
 from ilic.fast_rollout import supports
 from ilic.setup import TrialSettings
 from ilic.simulator import run_trial
+from ilic.task_space import FramePose
 
 WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -39,13 +40,20 @@ def floor(setup, record, fast: bool) -> float:
     contact_stages = round(stages * record.contact.mean())
     q, v, tau = record.q[10], record.v[10], record.u[10]
     frame = getattr(setup.task, "frame_id", None)
+    pose = isinstance(setup.task, FramePose)
     zero = 0 * v
 
     def full_kinematics() -> None:
         pin.forwardKinematics(model, data, q, v, zero)
         pin.computeJointJacobians(model, data)
+        placement = pin.updateFramePlacement(model, data, frame)
         pin.getFrameJacobian(model, data, frame, WORLD_ALIGNED)
         pin.getFrameClassicalAcceleration(model, data, frame, WORLD_ALIGNED)
+        if pose:  # the orientation part: log₃, Jlog₃, local Jacobian and acceleration
+            pin.log3(placement.rotation)
+            pin.Jlog3(placement.rotation)
+            pin.getFrameJacobian(model, data, frame, pin.ReferenceFrame.LOCAL)
+            pin.getFrameAcceleration(model, data, frame, pin.ReferenceFrame.LOCAL)
 
     def loop() -> None:
         for s in range(stages):

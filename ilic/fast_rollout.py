@@ -12,9 +12,10 @@ Same method as the reference path in :mod:`ilic.simulator` (u held over each sam
 - X, Ẋ, Ẍ and F at the samples are computed after the loop, from the recorded q, q̇, q̈.
 
 It covers free space and unilateral planes without inertia (:class:`FreeSpace`,
-:class:`CompliantSurface` with ``mass = 0``) on :class:`JointSpace` and
-:class:`FramePosition` tasks, with exact sensing (encoders in the loop need the
-reference path); :func:`supports` says whether a setup qualifies.
+:class:`CompliantSurface` with ``mass = 0``) on :class:`JointSpace`, :class:`FramePosition`
+and :class:`FramePose` tasks (a pose task's plane must lie in the translation), with exact
+sensing (encoders in the loop need the reference path); :func:`supports` says whether a
+setup qualifies.
 """
 
 from __future__ import annotations
@@ -27,20 +28,31 @@ import pinocchio as pin
 from ilic.environment import CompliantSurface, FreeSpace
 from ilic.errors import DivergenceError
 from ilic.setup import Setup
-from ilic.task_space import FramePosition, JointSpace
+from ilic.task_space import FramePose, FramePosition, JointSpace
 
 _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 def supports(setup: Setup, encoders_in_loop: bool) -> bool:
     """Whether :func:`rollout` can run this setup (else use the reference path)."""
-    environment = setup.environment
-    plane = isinstance(environment, CompliantSurface) and environment.mass == 0
-    return (
-        not encoders_in_loop
-        and (plane or isinstance(environment, FreeSpace))
-        and isinstance(setup.task, JointSpace | FramePosition)
-    )
+    environment, task = setup.environment, setup.task
+    if encoders_in_loop:
+        return False
+    if isinstance(environment, FreeSpace):
+        return isinstance(task, JointSpace | FramePosition | FramePose)
+    if not isinstance(environment, CompliantSurface) or environment.mass != 0:
+        return False
+    if isinstance(task, FramePose):  # a plane in the translation (orientation free)
+        return _world_normal(task, environment) is not None
+    return isinstance(task, JointSpace | FramePosition)
+
+
+def _world_normal(task: FramePosition | FramePose, plane: CompliantSurface) -> np.ndarray | None:
+    """The plane's normal as a world vector on the frame's translation; None if the
+    normal has components on orientation axes (φ of a pose task)."""
+    normal = np.zeros(6)
+    normal[list(task.axes)] = plane.normal
+    return None if np.any(normal[3:]) else normal[:3]
 
 
 DriveTorque = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
@@ -91,10 +103,10 @@ def _drive_torque(setup: Setup) -> DriveTorque:
 
         return joint_drive
 
-    assert isinstance(task, FramePosition)
+    assert isinstance(task, FramePosition | FramePose)
     model, data, frame = setup.robot.model, setup.robot.model.createData(), task.frame_id
-    normal = np.zeros(3)  # n in world coordinates (unselected axes: 0)
-    normal[list(task.axes)] = environment.normal
+    normal = _world_normal(task, environment)  # n in world coordinates (unselected axes: 0)
+    assert normal is not None  # checked by supports()
     n0, n1, n2 = normal.tolist()
     forward, update_frame = pin.forwardKinematics, pin.updateFramePlacement
     frame_jacobian, dot = pin.computeFrameJacobian, np.dot

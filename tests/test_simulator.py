@@ -250,3 +250,23 @@ def test_fast_divergence_message_matches_the_reference(tt3000) -> None:
     assert messages[0] == messages[1]
     with pytest.raises(InputError, match="implementation must be 'fast' or 'reference'"):
         run_trial(make_setup(tt3000), implementation="numba")
+
+
+def test_fast_rollout_on_a_pose_task() -> None:
+    """UR5, full pose of tool0 (log-map orientation): a damped plane on the translation is
+    on the fast path and gives the reference loop's records; a plane that involves the
+    orientation coordinates is not."""
+    from ilic.experiments import ur5_table
+
+    setup = ur5_table().setup
+    short = replace(setup, settings=replace(setup.settings, samples=400), environment=None)
+    normal = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+    height = float(np.median(run_trial(short).x @ normal))
+    plane = CompliantSurface(normal, height, 5000.0, damping=30.0)
+    contact = replace(short, environment=plane)
+    assert ilic.fast_rollout.supports(contact, encoders_in_loop=False)
+    fast = run_trial(contact)
+    _assert_same_records(fast, run_trial(contact, implementation="reference"))
+    assert 0 < fast.contact.sum() < 400
+    tilted = CompliantSurface([0.0, 0.0, 1.0, 0.1, 0.0, 0.0], height, 5000.0)
+    assert not ilic.fast_rollout.supports(replace(short, environment=tilted), False)
