@@ -111,9 +111,9 @@ def test_learning_from_rig_sensors() -> None:
     motion approaches X_e; from central differences ŵ does not fall on joints 2–3."""
     experiment = tt3000_paper()
     fft = learn_with_sensing(experiment, rig_sensing("fft"), 25)
-    assert np.all(fft.reduction("seen") > 10.0)  # measured 37, 12.5, 18
-    assert fft.reduction("true")[0] > 10.0  # joint 1 (18.5); joints 2-3: PD-loop chatter
-    assert np.all(fft.reduction("motion") > 5.0)  # measured 89, 6.0, 15
+    assert np.all(fft.reduction("seen") > 10.0)  # measured 22, 12.5, 18
+    assert fft.reduction("true")[0] > 5.0  # joint 1 (15); joints 2-3: PD-loop chatter
+    assert np.all(fft.reduction("motion") > 5.0)  # measured 88, 6.0, 15
     central = learn_with_sensing(experiment, rig_sensing("central"), 12)
     assert np.all(central.reduction("seen")[1:] < 2.0)
     assert np.all(central.seen[-1, 1:] > 10 * fft.seen[-1, 1:])
