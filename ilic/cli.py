@@ -98,6 +98,8 @@ def robot_info(argv: Sequence[str]) -> int:
 # -- reproduce -------------------------------------------------------------------
 def reproduce(argv: Sequence[str]) -> int:
     """``ilic reproduce tt3000``: the paper's Section 5 experiment, with figures and summary."""
+    from ilic.experiments.tt3000 import LAWS
+
     parser = _Parser(prog="ilic reproduce", description=reproduce.__doc__)
     parser.add_argument("experiment", choices=["tt3000"])
     parser.add_argument("--trials", type=int, default=25, help="learning trials (default 25)")
@@ -106,8 +108,8 @@ def reproduce(argv: Sequence[str]) -> int:
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.add_argument(
         "--law",
-        choices=["plant_inversion", "eq16"],
-        default="plant_inversion",
+        choices=LAWS,
+        default=LAWS[0],
         help="learning law: L inverting the nominal loop (default) or a constant, "
         "Q-filtered L (ilic.experiments.tt3000)",
     )

@@ -31,7 +31,7 @@ from ilic.gains import model_based_gain
 from ilic.impedance import TargetImpedance
 from ilic.learning import LearningLaw, QFilter
 from ilic.plant_inversion import ModelInertia, PlantInversionLaw
-from ilic.records import save_npz_atomically
+from ilic.records import load_npz_with_info, save_npz_atomically
 from ilic.robot import RobotModel, load_robot
 from ilic.sensing import fft_derivatives
 from ilic.setup import FeedbackGains, Setup
@@ -307,15 +307,7 @@ class Learner:
     @classmethod
     def load(cls, path: str | os.PathLike) -> Learner:
         """Read a state written by :meth:`save` (the robot is reloaded from its URDF)."""
-        path = Path(path)
-        if not path.is_file():
-            raise HistoryError(f"learner state not found: {path}")
-        try:
-            with np.load(path, allow_pickle=False) as archive:
-                arrays = {k: archive[k] for k in archive.files}
-            info = json.loads(arrays.pop("state.json").tobytes().decode())
-        except (OSError, ValueError, KeyError, EOFError) as e:
-            raise HistoryError(f"{path} is not a readable learner state: {e}") from e
+        arrays, info = load_npz_with_info(path, "state.json", "learner state", "learner state")
         if info.get("format") != STATE_FORMAT:
             raise HistoryError(f"{path} is not an ilic learner state")
         source = info["urdf"] if info["robot"] not in ("tt3000",) else info["robot"]

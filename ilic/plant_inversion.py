@@ -244,6 +244,21 @@ class PlantInversionLaw:
             raise InputError(f"inertia (M̂) must be ({n}, {n}), got shape {value.shape}")
         return value
 
+    def inertia_along(self, q: np.ndarray) -> np.ndarray:
+        """M̂(q_i) at every sample, shape (N, n, n)."""
+        if isinstance(self.inertia, ModelInertia):
+            return self.inertia.along(q)
+        return np.stack([self.inertia_at(qi) for qi in q])
+
+    def _jacobians_along(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """J(q_i) (N, m, n) and J⁺(q_i) (N, n, m); the identity for X = q in joint order."""
+        n = self.task.robot.nv
+        if isinstance(self.task, JointSpace) and list(self.task.axes) == list(range(n)):
+            identity = np.broadcast_to(np.eye(n), (len(q), n, n))
+            return identity, identity
+        jacobians = np.stack([self.task.jacobian(qi) for qi in q])
+        return jacobians, np.linalg.pinv(jacobians)
+
     def stiffness_for(self, x: np.ndarray, force: np.ndarray, contact: np.ndarray) -> np.ndarray:
         """K̂_E used for one trial (m, m)."""
         m = self.task.dim
@@ -270,26 +285,10 @@ class PlantInversionLaw:
         e, ed, edd = admittance_correction(self.impedance, w, contact, stiffness, dt)
         kp, kv = self.gains.stiffness, self.gains.damping
         environment = contact[:, None] * (e @ stiffness.T)  # K̂_E e, in contact only
-        if isinstance(self.task, JointSpace) and list(self.task.axes) == list(
-            range(self.task.robot.nv)
-        ):  # X = q, J = I
-            if isinstance(self.inertia, ModelInertia):
-                inertia = self.inertia.along(q)
-            else:
-                inertia = np.stack([self.inertia_at(qi) for qi in q])
-            update = np.einsum("inm,im->in", inertia, edd)
-            update += ed @ kv.T + e @ kp.T + environment
-        else:
-            update = np.empty_like(m)
-            for i, qi in enumerate(q):
-                jac = self.task.jacobian(qi)
-                pinv = np.linalg.pinv(jac)
-                update[i] = (
-                    self.inertia_at(qi) @ (pinv @ edd[i])
-                    + kv @ (pinv @ ed[i])
-                    + kp @ (pinv @ e[i])
-                    + jac.T @ environment[i]
-                )
+        jacobians, pseudo_inverses = self._jacobians_along(q)
+        e_q, ed_q, edd_q = (np.einsum("inm,im->in", pseudo_inverses, a) for a in (e, ed, edd))
+        update = np.einsum("inm,im->in", self.inertia_along(q), edd_q)
+        update += ed_q @ kv.T + e_q @ kp.T + np.einsum("imn,im->in", jacobians, environment)
         update *= self.rate
         if self.q_filter is not None:
             update = self.q_filter.apply(update, sampling_rate)

@@ -5,19 +5,30 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from ilic.records import History
 
 
-def _pyplot():
+def pyplot():
+    """matplotlib.pyplot on the non-interactive Agg backend (imported only when plotting)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def save_figure(figure: Any, path: str | os.PathLike) -> Path:
+    """Lay out, write (PNG, 110 dpi) and close a figure; returns its path."""
+    figure.tight_layout()
+    path = Path(path)
+    figure.savefig(path, dpi=110)
+    pyplot().close(figure)
+    return path
 
 
 def shown_trials(history: History, count: int = 5) -> list[int]:
@@ -46,7 +57,7 @@ def plot_signal_over_trials(
     ylabel: str = "",
 ) -> Path:
     """One axis of a per-sample signal against time for several trials (e.g. Fig. 5)."""
-    plt = _pyplot()
+    plt = pyplot()
     trials = list(trials) if trials is not None else shown_trials(history)
     time = history.time
     figure, ax = plt.subplots(figsize=(7.0, 3.6))
@@ -65,16 +76,12 @@ def plot_signal_over_trials(
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, ncol=2)
-    figure.tight_layout()
-    path = Path(path)
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return save_figure(figure, path)
 
 
 def plot_convergence(history: History, path: str | os.PathLike) -> Path:
     """sup|w|, sup|X_d − X_k| and sup|X_e − X_k| per trial and axis, log scale."""
-    plt = _pyplot()
+    plt = pyplot()
     panels = [("w", "sup |w_k| (eq. 13)"), ("reference_error", "sup |X_d − X_k|")]
     if "x_ideal" in history.reference:
         panels.append(("ideal_error", "sup |X_e − X_k|"))
@@ -90,11 +97,7 @@ def plot_convergence(history: History, path: str | os.PathLike) -> Path:
         ax.set_title(title)
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=8)
-    figure.tight_layout()
-    path = Path(path)
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return save_figure(figure, path)
 
 
 def paper_figures(

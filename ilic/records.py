@@ -85,6 +85,26 @@ def save_npz_atomically(path: str | os.PathLike, arrays: dict[str, np.ndarray]) 
     return path
 
 
+def load_npz_with_info(
+    path: str | os.PathLike, info_name: str, missing: str, kind: str
+) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """The arrays and the JSON document ``info_name`` of a file written by
+    :func:`save_npz_atomically`. A missing file ("``missing`` not found"), a truncated or
+    damaged one, or one without ``info_name`` is a HistoryError naming ``kind``."""
+    path = Path(path)
+    if not path.is_file():
+        raise HistoryError(f"{missing} not found: {path}")
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            arrays = {key: archive[key] for key in archive.files}
+        if info_name not in arrays:
+            raise HistoryError(f"{path} is not a valid {kind}: no {info_name} inside")
+        info = json.loads(arrays.pop(info_name).tobytes().decode())
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
+        raise HistoryError(f"{path} is not a readable {kind} (truncated?): {e}") from e
+    return arrays, info
+
+
 class History:
     """The trials of a learning run, in order, with the run's description.
 
@@ -154,17 +174,7 @@ class History:
     @classmethod
     def load(cls, path: str | os.PathLike) -> History:
         """Read a history written by :meth:`save`; a missing or damaged file is a HistoryError."""
-        path = Path(path)
-        if not path.is_file():
-            raise HistoryError(f"history file not found: {path}")
-        try:
-            with np.load(path, allow_pickle=False) as archive:
-                contents = {key: archive[key] for key in archive.files}
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
-            raise HistoryError(f"{path} is not a readable ilic history (truncated?): {e}") from e
-        if "metadata.json" not in contents:
-            raise HistoryError(f"{path} is not an ilic history: no metadata.json inside")
-        info = json.loads(contents.pop("metadata.json").tobytes().decode())
+        contents, info = load_npz_with_info(path, "metadata.json", "history file", "ilic history")
         reference = {
             k.removeprefix("reference/"): v
             for k, v in contents.items()

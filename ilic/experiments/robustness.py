@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, replace
-from pathlib import Path
 
 import numpy as np
 
@@ -129,12 +128,9 @@ def learn_with_sensing(experiment: Experiment, sensing: Sensing, trials: int) ->
 
 def plot_sweeps(sweeps: dict[str, list[SweepPoint]], axes: list[str], path: str | os.PathLike):
     """Final sup|w| against each bound, one panel per bound (log-log, zero shown at left)."""
-    import matplotlib
+    from ilic.plots import pyplot, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    figure, panels = plt.subplots(1, len(sweeps), figsize=(4.3 * len(sweeps), 3.6))
+    figure, panels = pyplot().subplots(1, len(sweeps), figsize=(4.3 * len(sweeps), 3.6))
     for panel, (bound, points) in zip(np.atleast_1d(panels), sweeps.items(), strict=True):
         values = np.array([p.value for p in points])
         finals = np.array([p.final_sup_w_measured for p in points])
@@ -148,8 +144,4 @@ def plot_sweeps(sweeps: dict[str, list[SweepPoint]], axes: list[str], path: str 
         panel.set_title(f"b_{ {'initial_state': 'q0', 'dynamics': 'd', 'noise': 'n'}[bound] }")
         panel.grid(alpha=0.3, which="both")
         panel.legend(fontsize=8)
-    figure.tight_layout()
-    path = Path(path)
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return save_figure(figure, path)
