@@ -4,7 +4,7 @@ dynamics and kinematics evaluations the trial performs, measured in the same run
 
     python benchmarks/trial_arms.py
 
-Floors (one JSON line per case, ``ratio`` = trial / floor):
+Floors (one JSON line per case, ``ratio`` = trial / floor), called from Python:
 
 - fast path (``ilic.fast_rollout``: joint space, a frame position or pose, planes without
   inertia): per RK4 stage ABA, plus forward kinematics and the frame placement for a
@@ -13,6 +13,9 @@ Floors (one JSON line per case, ``ratio`` = trial / floor):
 - reference path (``run_trial(implementation="reference")``): per RK4 stage ABA plus the
   full task kinematics (forward kinematics with q̇, joint Jacobians, frame acceleration;
   for a pose also log₃, Jlog₃ and the local Jacobian and acceleration).
+
+``compiled_aba_s`` is the ABA part of the floor run in C++ with nothing between the calls
+(``ilic._rollout.aba_seconds``), the least any implementation can take.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from dataclasses import replace
 import pinocchio as pin
 from _timing import best_of
 
+from ilic import _rollout
 from ilic.experiments import panda_table, tt3000_paper, ur5_table
 from ilic.fast_rollout import supports
 from ilic.setup import TrialSettings
@@ -77,16 +81,20 @@ def case(name: str, setup, implementation: str, rounds: int = 5) -> dict:
     """Trial and floor timed in alternation, ``rounds`` times each; the best of each."""
     fast = implementation == "fast" and supports(setup, encoders_in_loop=False)
     record = run_trial(setup, implementation=implementation)
-    trials, bases = [], []
+    stages = setup.settings.samples * 4 * setup.settings.substeps
+    archive = setup.robot.model.saveToString()
+    state = (record.q[10], record.v[10], record.u[10])
+    trials, bases, compiled = [], [], []
     for _ in range(rounds):
         trials.append(best_of(1, lambda: run_trial(setup, implementation=implementation)))
         bases.append(floor(setup, record, fast))
+        compiled.append(_rollout.aba_seconds(archive, *state, stages))
     trial, base = min(trials), min(bases)
     return {"case": name, "path": "fast" if fast else "reference", "joints": setup.robot.nv,
             "task": setup.task.label, "samples": setup.settings.samples,
             "contact_fraction": round(float(record.contact.mean()), 3),
             "trial_s": round(trial, 4), "pinocchio_floor_s": round(base, 4),
-            "ratio": round(trial / base, 2)}  # fmt: skip
+            "ratio": round(trial / base, 2), "compiled_aba_s": round(min(compiled), 4)}  # fmt: skip
 
 
 def main() -> None:

@@ -1,6 +1,8 @@
-"""Time of one TT3000 trial (3600 samples; the fast path and the reference loop) and of
-one learning update, against the floor: Pinocchio's ABA alone for the same number of
-forward-dynamics evaluations, measured in the same run. Prints one JSON line per case.
+"""Time of one TT3000 trial (3600 samples; the compiled fast path and the reference loop)
+and of one learning update, against the floor: Pinocchio's ABA alone for the same number of
+forward-dynamics evaluations, measured in the same run, called from Python (``ratio``) and
+in C++ with nothing between the calls (``ratio_to_compiled_floor``). Prints one JSON line
+per case.
 
     python benchmarks/trial_tt3000.py
 """
@@ -14,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 from _timing import best_of
 
+from ilic import _rollout
 from ilic.experiments import tt3000_paper
 from ilic.simulator import run_trial
 
@@ -28,6 +31,7 @@ def main() -> None:
     model = setup.robot.model
     data = model.createData()
     q, v, tau = record.q[100], record.v[100], record.u[100]
+    archive = model.saveToString()
 
     def floor_loop() -> None:
         for _ in range(evaluations):
@@ -39,16 +43,19 @@ def main() -> None:
             best_of(1, lambda: run_trial(setup)),
             best_of(1, floor_loop),
             best_of(1, lambda: run_trial(setup, implementation="reference")),
+            _rollout.aba_seconds(archive, q, v, tau, evaluations),
         )
         for _ in range(5)
     ]
-    trial, floor, reference = (min(column) for column in zip(*rounds, strict=True))
+    trial, floor, reference, compiled_floor = (min(column) for column in zip(*rounds, strict=True))
     update = best_of(5, lambda: law.update(record, settings.sampling_rate))
     machine = f"{platform.machine()} {platform.python_version()}"
     print(json.dumps({
         "case": "tt3000_trial", "samples": settings.samples, "substeps": settings.substeps,
         "dynamics_evaluations": evaluations, "trial_s": round(trial, 4),
-        "pinocchio_floor_s": round(floor, 4), "ratio": round(trial / floor, 2), "machine": machine,
+        "pinocchio_floor_s": round(floor, 4), "ratio": round(trial / floor, 2),
+        "compiled_floor_s": round(compiled_floor, 4),
+        "ratio_to_compiled_floor": round(trial / compiled_floor, 2), "machine": machine,
     }))  # fmt: skip
     print(json.dumps({
         "case": "tt3000_trial_reference_path", "trial_s": round(reference, 4),

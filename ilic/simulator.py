@@ -11,6 +11,7 @@ environment are integrated together with ``substeps`` RK4 steps of (q, q̇):
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -111,26 +112,32 @@ class ArmInContact:
         return self.acceleration(q, v, torque, time)[0]
 
 
-def run_trial(
+@dataclass(frozen=True)
+class TrialInputs:
+    """One trial's validated inputs: m_k, d_k (eq. 45), the initial state, ŵ's noise and
+    the sensing (perturbations drawn for this trial)."""
+
+    m_k: np.ndarray
+    d_k: np.ndarray | None
+    q: np.ndarray
+    v: np.ndarray
+    noise: np.ndarray | None
+    sensing: Sensing | None
+
+    @property
+    def encoders_in_loop(self) -> bool:
+        return self.sensing is not None and self.sensing.encoders is not None
+
+
+def trial_inputs(
     setup: Setup,
     feedforward: ArrayLike | None = None,
     *,
     trial: int = 0,
     initial_state: tuple[ArrayLike, ArrayLike] | None = None,
     disturbance: ArrayLike | None = None,
-    implementation: Literal["fast", "reference"] = "fast",
-) -> TrialRecord:
-    """Simulate one trial with feedforward m_k (N, n) (default 0) and return its record.
-
-    ``initial_state`` overrides (q_k(0), q̇_k(0)) (A'6); ``disturbance`` d_k(t) (N, n)
-    enters the dynamics as in eq. 45, M q̈ + N + d = m + f, held over each sample.
-    Raises DivergenceError naming the trial and time if the state becomes non-finite
-    or a joint speed exceeds ``settings.runaway_speed``. ``implementation="fast"`` uses
-    :mod:`ilic.fast_rollout` where it applies (same method, same records to rounding);
-    ``"reference"`` always runs the plain loop below.
-    """
-    if implementation not in ("fast", "reference"):
-        raise InputError(f"implementation must be 'fast' or 'reference', got {implementation!r}")
+) -> TrialInputs:
+    """Validate :func:`run_trial`'s arguments and draw the trial's perturbations."""
     settings = setup.settings
     n, count, dt = setup.robot.nv, settings.samples, settings.dt
     m_k = (
@@ -155,18 +162,64 @@ def run_trial(
             d_k = drawn.dynamics if d_k is None else d_k + drawn.dynamics
         noise = drawn.noise
     sensing = setup.sensing if setup.sensing is not None and setup.sensing.active else None
+    return TrialInputs(m_k, d_k, q, v, noise, sensing)
+
+
+def compiled_trial(setup: Setup, inputs: TrialInputs, trial: int) -> fast_rollout.CompiledTrial:
+    """The compiled loop's job for this trial (check :func:`ilic.fast_rollout.supports`)."""
+    return fast_rollout.prepare(setup, inputs.m_k, inputs.d_k, inputs.q, inputs.v, trial)
+
+
+def finish_compiled_trial(
+    setup: Setup, inputs: TrialInputs, trial: int, out: dict[str, np.ndarray]
+) -> TrialRecord:
+    """The record of a trial the compiled loop ran: task signals at the samples, w, ŵ."""
+    task_out, contact = _task_signals(ArmInContact(setup), out, setup.settings.time)
+    return _record(setup, inputs.sensing, inputs.noise, trial, inputs.m_k, out, task_out, contact)
+
+
+def run_trial(
+    setup: Setup,
+    feedforward: ArrayLike | None = None,
+    *,
+    trial: int = 0,
+    initial_state: tuple[ArrayLike, ArrayLike] | None = None,
+    disturbance: ArrayLike | None = None,
+    implementation: Literal["fast", "reference"] = "fast",
+) -> TrialRecord:
+    """Simulate one trial with feedforward m_k (N, n) (default 0) and return its record.
+
+    ``initial_state`` overrides (q_k(0), q̇_k(0)) (A'6); ``disturbance`` d_k(t) (N, n)
+    enters the dynamics as in eq. 45, M q̈ + N + d = m + f, held over each sample.
+    Raises DivergenceError naming the trial and time if the state becomes non-finite
+    or a joint speed exceeds ``settings.runaway_speed``. ``implementation="fast"`` runs
+    the compiled loop of :mod:`ilic.fast_rollout` where it applies (same method, same
+    records to rounding); ``"reference"`` always runs the plain Python loop below.
+    """
+    if implementation not in ("fast", "reference"):
+        raise InputError(f"implementation must be 'fast' or 'reference', got {implementation!r}")
+    inputs = trial_inputs(
+        setup, feedforward, trial=trial, initial_state=initial_state, disturbance=disturbance
+    )
+    if implementation == "fast" and fast_rollout.supports(setup, inputs.encoders_in_loop):
+        out = compiled_trial(setup, inputs, trial).run()
+        return finish_compiled_trial(setup, inputs, trial, out)
+    return _reference_trial(setup, inputs, trial)
+
+
+def _reference_trial(setup: Setup, inputs: TrialInputs, trial: int) -> TrialRecord:
+    """The plain loop: u_i, the environment and RK4 in Python, one sample at a time."""
+    settings = setup.settings
+    n, count, dt = setup.robot.nv, settings.samples, settings.dt
+    m_k, d_k, q, v = inputs.m_k, inputs.d_k, inputs.q, inputs.v
+    sensing, noise = inputs.sensing, inputs.noise
     encoders = None if sensing is None else sensing.encoders
     if encoders is not None:
         online = OnlineVelocity(
             setup.joint_samples.velocity[0], encoders.measure(q), dt, sensing.velocity_cutoff_hz
         )
-
     arm = ArmInContact(setup)
     time = settings.time
-    if implementation == "fast" and fast_rollout.supports(setup, encoders is not None):
-        out = fast_rollout.rollout(setup, m_k, d_k, q, v, trial)
-        task_out, contact = _task_signals(arm, out, time)
-        return _record(setup, sensing, noise, trial, m_k, out, task_out, contact)
     kp, kv = setup.gains.stiffness, setup.gains.damping
     joint = setup.joint_samples
     m_dim = setup.task.dim

@@ -1,4 +1,5 @@
-"""Batched trials equal the one-by-one simulator (ilic.run_trial) to rounding."""
+"""Batched trials (ilic.batch: compiled loops on threads, the rest one by one) equal the
+one-by-one simulator (ilic.run_trial) to rounding, on mixed batches."""
 
 from __future__ import annotations
 
@@ -8,13 +9,16 @@ import numpy as np
 import pytest
 
 from ilic.batch import learn_many, run_trials
-from ilic.errors import InputError
-from ilic.experiments import tt3000_paper
+from ilic.environment import CompliantSurface
+from ilic.errors import DivergenceError, InputError
+from ilic.experiments import panda_table, tt3000_paper
 from ilic.learning import learn
 from ilic.perturbations import Perturbations
-from ilic.sensing import Sensing
+from ilic.sensing import EncoderQuantizer, Sensing
 from ilic.setup import FeedbackGains
 from ilic.simulator import run_trial
+
+FIELDS = ("q", "v", "a", "u", "x", "xd", "xdd", "force", "w", "w_measured", "contact")
 
 
 @pytest.fixture(scope="module")
@@ -30,16 +34,37 @@ def sweep():
     return experiment, setups
 
 
+def _assert_equal(batched, plain) -> None:
+    for name in FIELDS:
+        np.testing.assert_allclose(getattr(batched, name), getattr(plain, name),
+                                   rtol=1e-12, atol=1e-12, err_msg=name)  # fmt: skip
+
+
 def test_batched_trials_equal_sequential(sweep) -> None:
     _, setups = sweep
     rng = np.random.default_rng(0)
     feedforwards = [rng.normal(scale=5.0, size=(3600, 3)) for _ in setups]
     batched = run_trials(setups, feedforwards, trial=2)
     for setup, m, record in zip(setups, feedforwards, batched, strict=True):
-        plain = run_trial(setup, m, trial=2)
-        for name in ("q", "v", "a", "u", "force", "w", "w_measured", "contact"):
-            np.testing.assert_allclose(getattr(record, name), getattr(plain, name),
-                                       rtol=1e-10, atol=1e-9, err_msg=name)  # fmt: skip
+        _assert_equal(record, run_trial(setup, m, trial=2))
+
+
+def test_a_mixed_batch(sweep) -> None:
+    """Two arms, a Cartesian task, and a setup with encoders in the loop (reference path)
+    in one batch, in order, each equal to its own run_trial."""
+    _, setups = sweep
+    panda = panda_table().setup
+    short = replace(panda, settings=replace(panda.settings, samples=300))
+    encoders = replace(
+        setups[0],
+        sensing=Sensing(encoders=EncoderQuantizer([1e-5, 1e-4, 1e-4]), derivative_cutoff_hz=20.0),
+    )
+    batch = [short, setups[0], encoders, short]
+    feedforwards = [None, None, None, np.full((300, 7), 0.5)]
+    records = run_trials(batch, feedforwards, trial=1, threads=2)
+    for setup, m, record in zip(batch, feedforwards, records, strict=True):
+        _assert_equal(record, run_trial(setup, m, trial=1))
+    assert not np.allclose(records[0].q, records[3].q)
 
 
 def test_learn_many_equals_learn(sweep) -> None:
@@ -51,9 +76,22 @@ def test_learn_many_equals_learn(sweep) -> None:
         np.testing.assert_allclose(history.stacked("w"), alone.stacked("w"), rtol=1e-9, atol=1e-8)
 
 
-def test_unsupported_setups(sweep) -> None:
+def test_errors_name_the_setup(sweep) -> None:
     _, setups = sweep
-    with pytest.raises(InputError, match=r"setups\[1\]: the batched path does not model sensing"):
-        run_trials([setups[0], replace(setups[0], sensing=Sensing(derivative_cutoff_hz=5.0))])
     with pytest.raises(InputError, match="setups must not be empty"):
         run_trials([])
+    with pytest.raises(InputError, match="need one feedforward per setup: 2 setups, 1"):
+        run_trials(setups[:2], [None])
+    with pytest.raises(InputError, match=r"setups\[1\]: feedforward"):
+        run_trials(setups[:2], [None, np.zeros((10, 3))])
+    with pytest.raises(InputError, match="threads must be an integer >= 1"):
+        run_trials(setups[:1], threads=-1)
+    runaway = np.zeros((3600, 3))
+    runaway[100:, 2] = 1e9
+    with pytest.raises(DivergenceError, match=r"setups\[2\]: trial 0 diverged at t = "):
+        run_trials(setups, [None, None, runaway])
+    # a plane without inertia stays on the compiled loop; with inertia it does not
+    heavy = replace(setups[0], environment=CompliantSurface([1.0, 0.0, 0.0], -0.01, 3e3, mass=1))
+    short = [replace(s, settings=replace(s.settings, samples=200)) for s in (setups[0], heavy)]
+    for record, setup in zip(run_trials(short), short, strict=True):
+        _assert_equal(record, run_trial(setup))

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_robot import eq58_mass_matrix
 
 import ilic
 from ilic.experiments import tt3000_paper
@@ -17,7 +18,6 @@ from ilic.gains import (
 )
 from ilic.learning import LearningLaw
 from ilic.reference import PiecewiseQuintic
-from tests.test_robot import eq58_mass_matrix
 
 SLIDER = """<robot name="slider">
   <link name="base"/>

@@ -270,3 +270,38 @@ def test_fast_rollout_on_a_pose_task() -> None:
     assert 0 < fast.contact.sum() < 400
     tilted = CompliantSurface([0.0, 0.0, 1.0, 0.1, 0.0, 0.0], height, 5000.0)
     assert not ilic.fast_rollout.supports(replace(short, environment=tilted), False)
+
+
+def test_the_compiled_loop_reads_the_model_it_is_given(monkeypatch) -> None:
+    """The compiled loop gets Pinocchio's archive of the model as it is now: a model edited
+    after loading (gravity, rotor armature) gives the reference loop's records."""
+    robot = ilic.load_robot("tt3000")
+    robot.model.gravity.linear = np.array([0.0, 3.0, -9.0])
+    robot.model.armature = np.array([0.5, 0.02, 0.01])
+    setup = make_setup(robot, CompliantSurface([1.0, 0.0, 0.0], -0.01, 3000.0))
+    feedforward = np.tile([294.0, 0.0, 0.0], (600, 1))
+    fast = run_trial(setup, feedforward)
+    _assert_same_records(fast, run_trial(setup, feedforward, implementation="reference"))
+    edited = run_trial(make_setup(ilic.load_robot("tt3000"), setup.environment), feedforward)
+    assert np.abs(fast.q - edited.q).max() > 1e-4
+    # built against another Pinocchio: the reference loop runs, with the same records
+    monkeypatch.setattr(ilic.fast_rollout, "COMPILED_FOR_THIS_PINOCCHIO", False)
+    assert not ilic.fast_rollout.supports(setup, encoders_in_loop=False)
+    _assert_same_records(run_trial(setup, feedforward), fast)
+
+
+def test_the_compiled_loop_rejects_bad_arrays(tt3000) -> None:
+    from ilic import _rollout
+
+    setup = make_setup(tt3000)
+    job = ilic.fast_rollout.prepare(setup, np.zeros((600, 3)), None, *setup.initial_state, 0)
+    arguments = dict(job.arguments)
+    for name, value, message in (
+        ("feedback", np.zeros((3, 5)), r"feedback must have shape \(3, 6\)"),
+        ("disturbance", np.zeros((599, 3)), r"disturbance must have shape \(600, 3\)"),
+        ("q0", np.zeros(2), "q0 and v0 must have nv = 3 entries"),
+        ("substeps", 0, "substeps must be >= 1"),
+        ("model_archive", "22 serialization::archive 20 0 0 3", "model_archive is not a model"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            _rollout.rollout(**{**arguments, name: value})

@@ -633,6 +633,7 @@ def test_live_server_in_a_browser(reproduction, browser) -> None:
     viewer = subprocess.Popen(
         [sys.executable, "-m", "ilic.cli", "view", str(out / "history.npz"), "--port", str(port),
          "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        cwd=out,  # the installed ilic, not a source checkout in the working directory
     )  # fmt: skip
     try:
         lines = []
