@@ -140,22 +140,22 @@ class TrialLoop {
   const Vector & drive(const Eigen::MatrixBase<Q> & q, const Eigen::MatrixBase<V> & v,
                        const Vector & torque) {
     if (!plane_.active) return torque;
+    const auto frame = static_cast<pinocchio::FrameIndex>(plane_.frame);
     double depth;
     if (plane_.frame < 0) {
       depth = plane_.offset - plane_.normal.dot(q);
     } else {
-      const auto frame = static_cast<pinocchio::FrameIndex>(plane_.frame);
       pinocchio::forwardKinematics(model_, data_, q);
-      depth = plane_.offset -
-              plane_.normal.dot(pinocchio::updateFramePlacement(model_, data_, frame).translation());
+      const auto & placement = pinocchio::updateFramePlacement(model_, data_, frame);
+      depth = plane_.offset - plane_.normal.dot(placement.translation());
     }
     if (depth <= 0.0) return torque;
     if (plane_.frame < 0) {
       along_ = plane_.normal;  // J^T n of X = S q
     } else {
       jacobian_.setZero();
-      pinocchio::computeFrameJacobian(model_, data_, q, static_cast<pinocchio::FrameIndex>(plane_.frame),
-                                      pinocchio::LOCAL_WORLD_ALIGNED, jacobian_);
+      pinocchio::computeFrameJacobian(model_, data_, q, frame, pinocchio::LOCAL_WORLD_ALIGNED,
+                                      jacobian_);
       along_.noalias() = jacobian_.topRows<3>().transpose() * plane_.normal;
     }
     double push = plane_.stiffness * depth;
@@ -220,7 +220,8 @@ py::tuple rollout(const std::string & model_archive, long frame, bool contact, c
   long diverged;
   {
     py::gil_scoped_release release;  // batches run trials on threads
-    diverged = loop.run(reference, gains, disturbance_rows ? &*disturbance_rows : nullptr, y0, dt, substeps, runaway_speed,
+    const ConstRowsView * disturbance_view = disturbance_rows ? &*disturbance_rows : nullptr;
+    diverged = loop.run(reference, gains, disturbance_view, y0, dt, substeps, runaway_speed,
                         states_rows, acceleration_rows, applied_rows, y);
   }
   Array last(2 * n);
@@ -258,7 +259,8 @@ PYBIND11_MODULE(_rollout, module) {
              py::arg("q0"), py::arg("v0"), py::arg("dt"), py::arg("substeps"),
              py::arg("runaway_speed"),
              "(states (N, 2nv), accelerations (N, nv), applied u (N, nv), the sample at which "
-             "the state became non-finite or a joint ran away, or -1; the last state) of one trial");
+             "the state became non-finite or a joint ran away, or -1; the last state) of one "
+             "trial");
   module.def("aba_seconds", &aba_seconds, py::arg("model_archive"), py::arg("q"), py::arg("v"),
              py::arg("tau"), py::arg("count"),
              "seconds for `count` ABA evaluations at (q, v, tau) in C++ (a benchmark floor)");

@@ -17,13 +17,14 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
 import numpy as np
 
 from ilic import fast_rollout
 from ilic.errors import IlicError, InputError
 from ilic.learning import UpdateLaw, new_history
-from ilic.records import History, TrialRecord
+from ilic.records import Checkpoints, History, TrialRecord
 from ilic.setup import Setup
 from ilic.simulator import compiled_trial, finish_compiled_trial, run_trial, trial_inputs
 
@@ -40,6 +41,20 @@ def run_trials(
     ``threads`` (default: the number of cores) run the compiled loops. An error in any
     trial (bad input, divergence) is raised once the batch is done, naming ``setups[b]``.
     """
+    outcomes = _run_each(setups, feedforwards, trial, threads)
+    for b, outcome in enumerate(outcomes):
+        if isinstance(outcome, IlicError):
+            raise type(outcome)(f"setups[{b}]: {outcome}") from outcome
+    return outcomes  # type: ignore[return-value]  # no errors left
+
+
+def _run_each(
+    setups: Sequence[Setup],
+    feedforwards: Sequence[np.ndarray | None] | None,
+    trial: int,
+    threads: int | None,
+) -> list[TrialRecord | IlicError]:
+    """Each setup's record, or the IlicError its trial raised."""
     if not setups:
         raise InputError("setups must not be empty")
     if feedforwards is None:
@@ -52,31 +67,30 @@ def run_trials(
     threads = threads or os.cpu_count() or 1
     if not isinstance(threads, int) or threads < 1:
         raise InputError(f"threads must be an integer >= 1, got {threads!r}")
-
-    def named(b: int, error: IlicError) -> IlicError:
-        return type(error)(f"setups[{b}]: {error}")
-
+    outcomes: list[TrialRecord | IlicError | None] = [None] * len(setups)
     inputs, jobs = {}, {}
     for b, (setup, m_k) in enumerate(zip(setups, feedforwards, strict=True)):
         try:
             inputs[b] = trial_inputs(setup, m_k, trial=trial)
         except IlicError as error:
-            raise named(b, error) from error
+            outcomes[b] = error
+            continue
         if fast_rollout.supports(setup, inputs[b].encoders_in_loop):
             jobs[b] = compiled_trial(setup, inputs[b], trial)
     with ThreadPoolExecutor(max_workers=threads) as pool:
         running = {b: pool.submit(job.run) for b, job in jobs.items()}
-        records = []
         for b, setup in enumerate(setups):
+            if outcomes[b] is not None:
+                continue
             try:
                 if b in running:
                     out = running[b].result()
-                    records.append(finish_compiled_trial(setup, inputs[b], trial, out))
+                    outcomes[b] = finish_compiled_trial(setup, inputs[b], trial, out)
                 else:
-                    records.append(run_trial(setup, feedforwards[b], trial=trial))
+                    outcomes[b] = run_trial(setup, feedforwards[b], trial=trial)
             except IlicError as error:
-                raise named(b, error) from error
-    return records
+                outcomes[b] = error
+    return outcomes  # type: ignore[return-value]  # every entry is set
 
 
 def learn_many(
@@ -84,14 +98,27 @@ def learn_many(
     laws: Sequence[UpdateLaw],
     trials: int,
     *,
+    directory: str | os.PathLike | None = None,
     threads: int | None = None,
     progress: bool = False,
 ) -> list[History]:
-    """:func:`ilic.learn` for every (setup, law) pair, all trials stepped together."""
+    """:func:`ilic.learn` for every (setup, law) pair, the trials of all setups run together.
+
+    A setup whose trial fails (e.g. diverges: a sweep over gains may well cross the stable
+    range) gets ``history.failure`` and runs no further trials; the others go on. With
+    ``directory`` each history is saved to ``directory/setup_{b:04d}.npz`` as
+    :func:`ilic.learn` saves (:class:`ilic.records.Checkpoints`), so an interrupted sweep
+    keeps every finished trial.
+    """
     if len(laws) != len(setups):
         raise InputError(f"need one law per setup: {len(setups)} setups, {len(laws)} laws")
     if not isinstance(trials, int) or trials < 1:
         raise InputError(f"trials must be an integer >= 1, got {trials!r}")
+    checkpoints: list[Checkpoints | None] = [None] * len(setups)
+    if directory is not None:
+        folder = Path(directory)
+        folder.mkdir(parents=True, exist_ok=True)
+        checkpoints = [Checkpoints(folder / f"setup_{b:04d}.npz") for b in range(len(setups))]
     histories = [new_history(s, law) for s, law in zip(setups, laws, strict=True)]
     feedforwards: list[np.ndarray | None] = [None] * len(setups)
     bar = None
@@ -99,18 +126,28 @@ def learn_many(
         from tqdm import tqdm
 
         bar = tqdm(total=trials, unit="trial", desc=f"learning x{len(setups)}")
-    for k in range(trials):
-        try:
-            records = run_trials(setups, feedforwards, trial=k, threads=threads)
-        except IlicError as e:
-            for history in histories:
-                history.failure = f"trial {k}: {e}"
-            raise
-        for b, record in enumerate(records):
-            histories[b].append(record)
-            feedforwards[b] = laws[b].update(record, setups[b].settings.sampling_rate)
+    try:
+        for k in range(trials):
+            going = [b for b, history in enumerate(histories) if history.failure is None]
+            if not going:
+                break
+            outcomes = _run_each(
+                [setups[b] for b in going], [feedforwards[b] for b in going], k, threads
+            )
+            for b, outcome in zip(going, outcomes, strict=True):
+                if isinstance(outcome, IlicError):
+                    histories[b].failure = f"trial {k}: {outcome}"
+                else:
+                    histories[b].append(outcome)
+                    feedforwards[b] = laws[b].update(outcome, setups[b].settings.sampling_rate)
+                if checkpoints[b] is not None:
+                    checkpoints[b].after_trial(histories[b])
+            if bar is not None:
+                bar.update(1)
+    finally:
         if bar is not None:
-            bar.update(1)
-    if bar is not None:
-        bar.close()
+            bar.close()
+        for history, checkpoint in zip(histories, checkpoints, strict=True):
+            if checkpoint is not None:
+                checkpoint.final(history)
     return histories

@@ -146,18 +146,6 @@ def prepare(
     return CompiledTrial(setup, trial, arguments)
 
 
-def rollout(
-    setup: Setup,
-    m_k: np.ndarray,
-    d_k: np.ndarray | None,
-    q0: np.ndarray,
-    v0: np.ndarray,
-    trial: int,
-) -> dict[str, np.ndarray]:
-    """q, q̇, q̈, u at every sample (each (N, n)) of one trial from (q0, q̇0)."""
-    return prepare(setup, m_k, d_k, q0, v0, trial).run()
-
-
 def _raise_divergence(setup: Setup, y: np.ndarray, n: int, sample: int, trial: int) -> None:
     """Raise DivergenceError for a non-finite state or a runaway joint."""
     settings = setup.settings

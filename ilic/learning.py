@@ -14,7 +14,7 @@ from scipy import signal
 from ilic import _validation as check
 from ilic.environment import CompliantSurface
 from ilic.errors import IlicError, InputError
-from ilic.records import History, TrialRecord
+from ilic.records import Checkpoints, History, TrialRecord
 from ilic.setup import Setup
 from ilic.simulator import run_trial
 
@@ -201,9 +201,11 @@ def learn(
 ) -> History:
     """Run ``trials`` trials, updating m by eq. 16 after each; m_0 = ``feedforward`` (default 0).
 
-    With ``path`` the history is saved after every trial, so an interrupted or failing
-    run keeps every finished trial; a trial that fails (e.g. diverges) is recorded in
-    ``history.failure`` and its error re-raised after saving. ``history`` continues
+    With ``path`` the history is saved as the run goes (:class:`ilic.records.Checkpoints`:
+    after a trial, unless that would spend more than a tenth of the run saving) and on any
+    exit, so a failing or interrupted (Ctrl-C) run keeps every finished trial; a trial that
+    fails (e.g. diverges) is recorded in ``history.failure`` and its error re-raised after
+    saving. ``history`` continues
     an earlier run from its last trial's update. ``trial_runner`` replaces
     :func:`run_trial` (e.g. to add sensing).
     """
@@ -220,6 +222,7 @@ def learn(
         m_k = check.samples(feedforward, setup.settings.samples, setup.robot.nv, "feedforward")
     history.failure = None  # a continuation starts afresh
     start = len(history)
+    checkpoints = None if path is None else Checkpoints(path)
     bar = _progress(trials, progress)
     try:
         for k in range(start, start + trials):
@@ -229,8 +232,8 @@ def learn(
                 history.failure = f"trial {k}: {e}"
                 raise
             history.append(record)
-            if path is not None:
-                history.save(path)
+            if checkpoints is not None:
+                checkpoints.after_trial(history)
             m_k = law.update(record, setup.settings.sampling_rate)
             if bar is not None:
                 bar.set_postfix_str(_postfix(record), refresh=False)
@@ -238,8 +241,8 @@ def learn(
     finally:
         if bar is not None:
             bar.close()
-        if path is not None and history.failure is not None:
-            history.save(path)
+        if checkpoints is not None:
+            checkpoints.final(history)
     return history
 
 

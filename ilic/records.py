@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import time
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -103,6 +104,42 @@ def load_npz_with_info(
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
         raise HistoryError(f"{path} is not a readable {kind} (truncated?): {e}") from e
     return arrays, info
+
+
+class Checkpoints:
+    """When a learning run saves its history to ``path``: a history file holds every trial,
+    so saving after each of K trials writes O(K²) bytes, which outgrows the trials
+    themselves once a trial takes tens of milliseconds.
+
+    :meth:`after_trial` saves unless less than ``(1 − share) / share`` times the last save's
+    duration has passed since it ended, so saving takes at most about ``share`` of the run
+    (with ``share = 1`` it saves after every trial). :meth:`final` saves whatever is unsaved;
+    callers run it at the end and on any error, Ctrl-C included, so only a process killed
+    outright loses trials, those of the last interval.
+    """
+
+    def __init__(self, path: str | os.PathLike, share: float = 0.1) -> None:
+        if not 0 < share <= 1:
+            raise InputError(f"share must be in (0, 1], got {share}")
+        self.path, self.share = Path(path), share
+        self._saved_trials: int | None = None
+        self._saved_failure: str | None = None
+        self._next_save = 0.0  # time.monotonic() after which to save again
+
+    def after_trial(self, history: History) -> None:
+        now = time.monotonic()
+        if now >= self._next_save:
+            self._save(history, now)
+
+    def final(self, history: History) -> None:
+        if (len(history), history.failure) != (self._saved_trials, self._saved_failure):
+            self._save(history, time.monotonic())
+
+    def _save(self, history: History, start: float) -> None:
+        history.save(self.path)
+        end = time.monotonic()
+        self._next_save = end + (end - start) * (1 - self.share) / self.share
+        self._saved_trials, self._saved_failure = len(history), history.failure
 
 
 class History:

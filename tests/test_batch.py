@@ -12,8 +12,9 @@ from ilic.batch import learn_many, run_trials
 from ilic.environment import CompliantSurface
 from ilic.errors import DivergenceError, InputError
 from ilic.experiments import panda_table, tt3000_paper
-from ilic.learning import learn
+from ilic.learning import LearningLaw, learn
 from ilic.perturbations import Perturbations
+from ilic.records import History
 from ilic.sensing import EncoderQuantizer, Sensing
 from ilic.setup import FeedbackGains
 from ilic.simulator import run_trial
@@ -95,3 +96,19 @@ def test_errors_name_the_setup(sweep) -> None:
     short = [replace(s, settings=replace(s.settings, samples=200)) for s in (setups[0], heavy)]
     for record, setup in zip(run_trials(short), short, strict=True):
         _assert_equal(record, run_trial(setup))
+
+
+def test_a_sweep_goes_on_past_a_diverging_setup(sweep, tmp_path) -> None:
+    """learn_many: a setup whose learning gain is far too large diverges at trial 1; it is
+    recorded and saved with its failure, and the other setups finish their trials."""
+    experiment, setups = sweep
+    short = [replace(s, settings=replace(s.settings, samples=600)) for s in setups[:2]]
+    laws = [experiment.law, LearningLaw(np.diag([1e7, 1e7, 1e7]))]
+    histories = learn_many(short, laws, 3, directory=tmp_path / "sweep")
+    assert len(histories[0]) == 3 and histories[0].failure is None
+    assert len(histories[1]) == 1
+    assert histories[1].failure.startswith("trial 1: trial 1 diverged at t = ")
+    saved = [History.load(tmp_path / "sweep" / f"setup_{b:04d}.npz") for b in range(2)]
+    assert [len(h) for h in saved] == [3, 1]
+    assert saved[1].failure == histories[1].failure
+    np.testing.assert_array_equal(saved[0].stacked("w"), histories[0].stacked("w"))

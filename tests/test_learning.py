@@ -12,7 +12,7 @@ from ilic.errors import DivergenceError, HistoryError, InputError
 from ilic.ideal_response import ideal_response
 from ilic.impedance import TargetImpedance
 from ilic.learning import LearningLaw, QFilter, learn, new_history
-from ilic.records import History
+from ilic.records import Checkpoints, History
 from ilic.reference import paper_reference
 from ilic.setup import FeedbackGains, Setup, TrialSettings
 
@@ -140,6 +140,48 @@ def test_failing_trial_keeps_finished_ones(tt3000, tmp_path) -> None:
     # continue from the saved history
     more = learn(setup, law, 1, history=saved, progress=False)
     assert len(more) == 3
+
+
+def test_an_interrupted_run_keeps_finished_trials(tt3000, tmp_path) -> None:
+    """Ctrl-C (KeyboardInterrupt) during trial 3: the three finished trials are on disk."""
+    setup, law = matched_setup(tt3000, samples=200)
+
+    def runner(s, m, k):
+        if k == 3:
+            raise KeyboardInterrupt
+        return ilic.run_trial(s, m, trial=k)
+
+    path = tmp_path / "run.npz"
+    with pytest.raises(KeyboardInterrupt):
+        learn(setup, law, 5, path=path, progress=False, trial_runner=runner)
+    saved = History.load(path)
+    assert len(saved) == 3 and saved.failure is None
+
+
+def test_checkpoints_bound_the_time_spent_saving(tt3000, tmp_path, monkeypatch) -> None:
+    """Checkpoints: after a save that took 1 s, with share = 0.1, the next save waits 9 s;
+    final() saves only what is unsaved."""
+    setup, law = matched_setup(tt3000, samples=50)
+    history = learn(setup, law, 3, progress=False)
+    clock = iter([0.0, 1.0, 5.0, 10.0, 10.5, 11.0, 11.0, 12.0])
+    monkeypatch.setattr(ilic.records.time, "monotonic", lambda: next(clock))
+    path = tmp_path / "run.npz"
+    checkpoints = Checkpoints(path, share=0.1)
+    partial = History(history.metadata, history.reference)
+    partial.trials = history.trials[:1]
+    checkpoints.after_trial(partial)  # t = 0: saves (0 → 1 s)
+    assert len(History.load(path)) == 1
+    partial.trials = history.trials[:2]
+    checkpoints.after_trial(partial)  # t = 5 < 1 + 9: skipped
+    assert len(History.load(path)) == 1
+    checkpoints.after_trial(partial)  # t = 10: saves (10 → 10.5 s)
+    assert len(History.load(path)) == 2
+    checkpoints.final(partial)  # nothing unsaved: no clock read, no save
+    partial.trials = history.trials[:3]
+    checkpoints.final(partial)  # saves (11 → 11 s)
+    assert len(History.load(path)) == 3
+    with pytest.raises(InputError, match=r"share must be in \(0, 1\]"):
+        Checkpoints(path, share=0.0)
 
 
 def test_history_bad_files(tmp_path) -> None:
