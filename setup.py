@@ -3,11 +3,14 @@
 It compiles against the headers of Pinocchio, Eigen and Boost that the ``libpinocchio``,
 ``cmeel-eigen`` and ``cmeel-boost`` wheels install under ``cmeel.prefix`` (see
 ``[build-system] requires`` in pyproject.toml), and links Boost.Serialization, which
-Pinocchio reads its model archives with. Everything else is in pyproject.toml.
+Pinocchio reads its model archives with. The runtime ``pin`` is pinned to the Pinocchio
+release of those headers: the loop reads that release's model archives and links the Boost
+it brings. Everything else is in pyproject.toml.
 """
 
 from __future__ import annotations
 
+import re
 import sys
 from pathlib import Path
 
@@ -28,7 +31,28 @@ def cmeel_prefix() -> Path:
     )
 
 
+def pinocchio_version(prefix: Path) -> str:
+    """The release of the Pinocchio headers under ``prefix`` (PINOCCHIO_VERSION)."""
+    config = (prefix / "include" / "pinocchio" / "config.hpp").read_text()
+    match = re.search(r'#\s*define PINOCCHIO_VERSION "([^"]+)"', config)
+    if match is None:
+        raise RuntimeError(f"no PINOCCHIO_VERSION in {prefix}/include/pinocchio/config.hpp")
+    return match.group(1)
+
+
 prefix = cmeel_prefix()
+# Lower bounds are the versions the test suite ran with.
+dependencies = [
+    f"pin=={pinocchio_version(prefix)}",
+    "example-robot-data>=5.0",
+    "example-robot-data-loaders>=5.0",
+    "yourdfpy>=0.0.60",
+    "numpy>=2.2",
+    "scipy>=1.15",
+    "meshcat>=0.3.2",
+    "matplotlib>=3.10",
+    "tqdm>=4.70",
+]
 rollout = Extension(
     "ilic._rollout",
     sources=["ilic/_rollout.cpp"],
@@ -59,4 +83,4 @@ rollout = Extension(
     language="c++",
 )
 
-setup(ext_modules=[rollout])
+setup(ext_modules=[rollout], install_requires=dependencies)

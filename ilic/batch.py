@@ -38,7 +38,7 @@ def run_trials(
 ) -> list[TrialRecord]:
     """One trial of every setup; ``feedforwards[b]`` is m_k of setup b (default 0).
 
-    ``threads`` (default: the number of cores) run the compiled loops. An error in any
+    ``threads`` (default: the cores this process may use) run the compiled loops. An error in any
     trial (bad input, divergence) is raised once the batch is done, naming ``setups[b]``.
     """
     outcomes = _run_each(setups, feedforwards, trial, threads)
@@ -64,7 +64,8 @@ def _run_each(
             f"need one feedforward per setup: {len(setups)} setups, {len(feedforwards)} "
             "feedforwards"
         )
-    threads = threads or os.cpu_count() or 1
+    if threads is None:
+        threads = available_cores()
     if not isinstance(threads, int) or threads < 1:
         raise InputError(f"threads must be an integer >= 1, got {threads!r}")
     outcomes: list[TrialRecord | IlicError | None] = [None] * len(setups)
@@ -77,7 +78,8 @@ def _run_each(
             continue
         if fast_rollout.supports(setup, inputs[b].encoders_in_loop):
             jobs[b] = compiled_trial(setup, inputs[b], trial)
-    with ThreadPoolExecutor(max_workers=threads) as pool:
+    pool = ThreadPoolExecutor(max_workers=threads)
+    try:
         running = {b: pool.submit(job.run) for b, job in jobs.items()}
         for b, setup in enumerate(setups):
             if outcomes[b] is not None:
@@ -90,7 +92,16 @@ def _run_each(
                     outcomes[b] = run_trial(setup, feedforwards[b], trial=trial)
             except IlicError as error:
                 outcomes[b] = error
+    finally:  # on Ctrl-C, drop the trials not started (those running finish: C++)
+        pool.shutdown(wait=True, cancel_futures=True)
     return outcomes  # type: ignore[return-value]  # every entry is set
+
+
+def available_cores() -> int:
+    """The cores this process may run on (its CPU affinity, e.g. a container's share)."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
 
 
 def learn_many(
@@ -114,11 +125,11 @@ def learn_many(
         raise InputError(f"need one law per setup: {len(setups)} setups, {len(laws)} laws")
     if not isinstance(trials, int) or trials < 1:
         raise InputError(f"trials must be an integer >= 1, got {trials!r}")
-    checkpoints: list[Checkpoints | None] = [None] * len(setups)
+    checkpoints = None
     if directory is not None:
         folder = Path(directory)
         folder.mkdir(parents=True, exist_ok=True)
-        checkpoints = [Checkpoints(folder / f"setup_{b:04d}.npz") for b in range(len(setups))]
+        checkpoints = Checkpoints([folder / f"setup_{b:04d}.npz" for b in range(len(setups))])
     histories = [new_history(s, law) for s, law in zip(setups, laws, strict=True)]
     feedforwards: list[np.ndarray | None] = [None] * len(setups)
     bar = None
@@ -137,17 +148,19 @@ def learn_many(
             for b, outcome in zip(going, outcomes, strict=True):
                 if isinstance(outcome, IlicError):
                     histories[b].failure = f"trial {k}: {outcome}"
-                else:
-                    histories[b].append(outcome)
+                    continue
+                histories[b].append(outcome)
+                try:
                     feedforwards[b] = laws[b].update(outcome, setups[b].settings.sampling_rate)
-                if checkpoints[b] is not None:
-                    checkpoints[b].after_trial(histories[b])
+                except IlicError as error:
+                    histories[b].failure = f"trial {k}: the learning update failed: {error}"
+            if checkpoints is not None:
+                checkpoints.after_trial(histories)
             if bar is not None:
                 bar.update(1)
     finally:
         if bar is not None:
             bar.close()
-        for history, checkpoint in zip(histories, checkpoints, strict=True):
-            if checkpoint is not None:
-                checkpoint.final(history)
+        if checkpoints is not None:
+            checkpoints.final(histories)
     return histories

@@ -7,8 +7,9 @@ as a 3-joint ABA, so a Python loop cannot come near the cost of the dynamics the
 
 - The PD law's reference part K_v q̇_d + K_p q_d + m_k is computed here for all samples.
 - The loop gets the model as Pinocchio's text archive (``Model.saveToString``), so it needs
-  the Pinocchio release it was built against; on another release :func:`supports` is False
-  and :func:`ilic.run_trial` runs the reference path.
+  the Pinocchio release it was built against (setup.py pins ``pin`` to it). Where it is not
+  built, does not load or was built for another release, :data:`UNAVAILABLE` says why,
+  :func:`supports` is False and :func:`ilic.run_trial` runs the reference path.
 - Per RK4 stage the environment needs X only: joint space needs no kinematics, a frame
   position needs forward kinematics and the frame placement, and the Jacobian is computed
   only for stages in contact (J is needed for f = JᵀF).
@@ -25,29 +26,38 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from types import ModuleType
 
 import numpy as np
-import pinocchio as pin
+import pinocchio as pin  # first: it loads the Boost.Serialization that ilic._rollout links
 
-try:
-    from ilic import _rollout
-except ImportError as error:  # a source folder imported in place, never built
-    raise ImportError(
-        "ilic's compiled trial loop (ilic._rollout) is not built: install ilic with pip "
-        "(pip install ., or pip install -e . in a checkout, which builds it in place)"
-    ) from error
 from ilic.environment import CompliantSurface, FreeSpace
 from ilic.errors import DivergenceError
 from ilic.setup import Setup
 from ilic.task_space import FramePose, FramePosition, JointSpace
 
-#: Whether the compiled loop reads this Pinocchio's model archives (the same release).
-COMPILED_FOR_THIS_PINOCCHIO = _rollout.pinocchio_version == pin.__version__
-if not COMPILED_FOR_THIS_PINOCCHIO:
+
+def _load_compiled_loop() -> tuple[ModuleType | None, str | None]:
+    """(ilic._rollout, None), or (None, why it cannot run here)."""
+    try:
+        from ilic import _rollout
+    except ImportError as error:
+        if isinstance(error, ModuleNotFoundError) and error.name == "ilic._rollout":
+            return None, "it is not built (a source folder imported in place: pip install -e .)"
+        return None, f"it does not load ({error}): reinstall ilic"
+    if _rollout.pinocchio_version != pin.__version__:
+        return None, (
+            f"it was built against Pinocchio {_rollout.pinocchio_version} and Pinocchio "
+            f"{pin.__version__} is installed: reinstall ilic, or pin=={_rollout.pinocchio_version}"
+        )
+    return _rollout, None
+
+
+#: Why the compiled loop cannot run here (None: it runs).
+_rollout, UNAVAILABLE = _load_compiled_loop()
+if UNAVAILABLE is not None:
     warnings.warn(
-        f"ilic's compiled trial loop was built against Pinocchio {_rollout.pinocchio_version} "
-        f"but Pinocchio {pin.__version__} is installed: trials run the slower reference loop "
-        "until ilic is reinstalled (pip install --force-reinstall --no-deps ilic)",
+        f"ilic's compiled trial loop is off, trials run the slower reference loop: {UNAVAILABLE}",
         RuntimeWarning,
         stacklevel=2,
     )
@@ -56,7 +66,7 @@ if not COMPILED_FOR_THIS_PINOCCHIO:
 def supports(setup: Setup, encoders_in_loop: bool) -> bool:
     """Whether :func:`rollout` can run this setup (else use the reference path)."""
     environment, task = setup.environment, setup.task
-    if encoders_in_loop or not COMPILED_FOR_THIS_PINOCCHIO:
+    if encoders_in_loop or UNAVAILABLE is not None:
         return False
     if isinstance(environment, FreeSpace):
         return isinstance(task, JointSpace | FramePosition | FramePose)
@@ -103,6 +113,7 @@ class CompiledTrial:
 
     def run(self) -> dict[str, np.ndarray]:
         """q, q̇, q̈, u at every sample (each (N, n)); DivergenceError if the state runs away."""
+        assert _rollout is not None, UNAVAILABLE  # supports() was checked
         states, accelerations, applied, diverged, last = _rollout.rollout(**self.arguments)
         n = self.setup.robot.nv
         if diverged >= 0:

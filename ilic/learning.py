@@ -222,7 +222,7 @@ def learn(
         m_k = check.samples(feedforward, setup.settings.samples, setup.robot.nv, "feedforward")
     history.failure = None  # a continuation starts afresh
     start = len(history)
-    checkpoints = None if path is None else Checkpoints(path)
+    checkpoints = None if path is None else Checkpoints([path])
     bar = _progress(trials, progress)
     try:
         for k in range(start, start + trials):
@@ -233,7 +233,7 @@ def learn(
                 raise
             history.append(record)
             if checkpoints is not None:
-                checkpoints.after_trial(history)
+                checkpoints.after_trial([history])
             m_k = law.update(record, setup.settings.sampling_rate)
             if bar is not None:
                 bar.set_postfix_str(_postfix(record), refresh=False)
@@ -242,7 +242,7 @@ def learn(
         if bar is not None:
             bar.close()
         if checkpoints is not None:
-            checkpoints.final(history)
+            checkpoints.final([history])
     return history
 
 

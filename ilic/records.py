@@ -7,6 +7,7 @@ import os
 import tempfile
 import time
 import zipfile
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -107,39 +108,52 @@ def load_npz_with_info(
 
 
 class Checkpoints:
-    """When a learning run saves its history to ``path``: a history file holds every trial,
-    so saving after each of K trials writes O(K²) bytes, which outgrows the trials
+    """When a learning run saves its histories, one file each: a history file holds every
+    trial, so saving after each of K trials writes O(K²) bytes, which outgrows the trials
     themselves once a trial takes tens of milliseconds.
 
-    :meth:`after_trial` saves unless less than ``(1 − share) / share`` times the last save's
-    duration has passed since it ended, so saving takes at most about ``share`` of the run
-    (with ``share = 1`` it saves after every trial). :meth:`final` saves whatever is unsaved;
+    :meth:`after_trial` saves the histories that changed, unless less than
+    ``(1 − share) / share`` times the last save's duration has passed since it ended: saving
+    takes at most about ``share`` of the run, however many histories a sweep has (with
+    ``share = 1`` it saves after every trial). :meth:`final` saves whatever is unsaved;
     callers run it at the end and on any error, Ctrl-C included, so only a process killed
     outright loses trials, those of the last interval.
     """
 
-    def __init__(self, path: str | os.PathLike, share: float = 0.1) -> None:
+    def __init__(self, paths: Sequence[str | os.PathLike], share: float = 0.1) -> None:
         if not 0 < share <= 1:
             raise InputError(f"share must be in (0, 1], got {share}")
-        self.path, self.share = Path(path), share
-        self._saved_trials: int | None = None
-        self._saved_failure: str | None = None
+        self.paths, self.share = [Path(p) for p in paths], share
+        self._saved: list[tuple[int, str | None] | None] = [None] * len(self.paths)
         self._next_save = 0.0  # time.monotonic() after which to save again
 
-    def after_trial(self, history: History) -> None:
+    def after_trial(self, histories: Sequence[History]) -> None:
         now = time.monotonic()
         if now >= self._next_save:
-            self._save(history, now)
+            self._save(histories, now)
 
-    def final(self, history: History) -> None:
-        if (len(history), history.failure) != (self._saved_trials, self._saved_failure):
-            self._save(history, time.monotonic())
+    def final(self, histories: Sequence[History]) -> None:
+        self._save(histories, time.monotonic())
 
-    def _save(self, history: History, start: float) -> None:
-        history.save(self.path)
+    def _save(self, histories: Sequence[History], start: float) -> None:
+        """Save every changed history; one that fails does not stop the others (the first
+        OSError is raised once all are tried)."""
+        if len(histories) != len(self.paths):
+            raise InputError(f"{len(self.paths)} paths but {len(histories)} histories")
+        failed: OSError | None = None
+        for b, (history, path) in enumerate(zip(histories, self.paths, strict=True)):
+            state = (len(history), history.failure)
+            if state == self._saved[b]:
+                continue
+            try:
+                history.save(path)
+                self._saved[b] = state
+            except OSError as error:
+                failed = failed or error
         end = time.monotonic()
         self._next_save = end + (end - start) * (1 - self.share) / self.share
-        self._saved_trials, self._saved_failure = len(history), history.failure
+        if failed is not None:
+            raise failed
 
 
 class History:

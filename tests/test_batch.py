@@ -102,13 +102,19 @@ def test_a_sweep_goes_on_past_a_diverging_setup(sweep, tmp_path) -> None:
     """learn_many: a setup whose learning gain is far too large diverges at trial 1; it is
     recorded and saved with its failure, and the other setups finish their trials."""
     experiment, setups = sweep
-    short = [replace(s, settings=replace(s.settings, samples=600)) for s in setups[:2]]
-    laws = [experiment.law, LearningLaw(np.diag([1e7, 1e7, 1e7]))]
+    short = [replace(s, settings=replace(s.settings, samples=600)) for s in setups[:2]] * 2
+    laws = [
+        experiment.law,
+        LearningLaw(np.diag([1e7, 1e7, 1e7])),
+        LearningLaw(lambda q: np.full((3, 3), np.nan)),  # the update itself fails
+        experiment.law,
+    ]
     histories = learn_many(short, laws, 3, directory=tmp_path / "sweep")
-    assert len(histories[0]) == 3 and histories[0].failure is None
-    assert len(histories[1]) == 1
+    assert [len(h) for h in histories] == [3, 1, 1, 3]
+    assert histories[0].failure is None and histories[3].failure is None
     assert histories[1].failure.startswith("trial 1: trial 1 diverged at t = ")
-    saved = [History.load(tmp_path / "sweep" / f"setup_{b:04d}.npz") for b in range(2)]
-    assert [len(h) for h in saved] == [3, 1]
-    assert saved[1].failure == histories[1].failure
+    assert histories[2].failure.startswith("trial 0: the learning update failed: learning gain")
+    saved = [History.load(tmp_path / "sweep" / f"setup_{b:04d}.npz") for b in range(4)]
+    assert [len(h) for h in saved] == [3, 1, 1, 3]
+    assert [h.failure for h in saved] == [h.failure for h in histories]
     np.testing.assert_array_equal(saved[0].stacked("w"), histories[0].stacked("w"))

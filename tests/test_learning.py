@@ -159,29 +159,43 @@ def test_an_interrupted_run_keeps_finished_trials(tt3000, tmp_path) -> None:
 
 
 def test_checkpoints_bound_the_time_spent_saving(tt3000, tmp_path, monkeypatch) -> None:
-    """Checkpoints: after a save that took 1 s, with share = 0.1, the next save waits 9 s;
-    final() saves only what is unsaved."""
+    """Checkpoints: after saves that took 1 s, with share = 0.1, the next save waits 9 s,
+    for one history as for a sweep's several; final() saves only what is unsaved."""
     setup, law = matched_setup(tt3000, samples=50)
     history = learn(setup, law, 3, progress=False)
-    clock = iter([0.0, 1.0, 5.0, 10.0, 10.5, 11.0, 11.0, 12.0])
+
+    def first(k: int) -> History:
+        partial = History(history.metadata, history.reference)
+        partial.trials = history.trials[:k]
+        return partial
+
+    clock = iter([0.0, 1.0, 5.0, 10.0, 10.5, 11.0, 11.0, 12.0, 12.0])
     monkeypatch.setattr(ilic.records.time, "monotonic", lambda: next(clock))
-    path = tmp_path / "run.npz"
-    checkpoints = Checkpoints(path, share=0.1)
-    partial = History(history.metadata, history.reference)
-    partial.trials = history.trials[:1]
-    checkpoints.after_trial(partial)  # t = 0: saves (0 → 1 s)
-    assert len(History.load(path)) == 1
-    partial.trials = history.trials[:2]
-    checkpoints.after_trial(partial)  # t = 5 < 1 + 9: skipped
-    assert len(History.load(path)) == 1
-    checkpoints.after_trial(partial)  # t = 10: saves (10 → 10.5 s)
-    assert len(History.load(path)) == 2
-    checkpoints.final(partial)  # nothing unsaved: no clock read, no save
-    partial.trials = history.trials[:3]
-    checkpoints.final(partial)  # saves (11 → 11 s)
-    assert len(History.load(path)) == 3
+    paths = [tmp_path / "a.npz", tmp_path / "b.npz"]
+    checkpoints = Checkpoints(paths, share=0.1)
+    checkpoints.after_trial([first(1), first(1)])  # t = 0: saves both (0 → 1 s)
+    assert [len(History.load(p)) for p in paths] == [1, 1]
+    checkpoints.after_trial([first(2), first(1)])  # t = 5 < 1 + 9: skipped
+    assert len(History.load(paths[0])) == 1
+    checkpoints.after_trial([first(2), first(1)])  # t = 10: saves a only (10 → 10.5 s)
+    assert [len(History.load(p)) for p in paths] == [2, 1]
+    checkpoints.final([first(3), first(2)])  # saves both (11 → 11 s)
+    assert [len(History.load(p)) for p in paths] == [3, 2]
+    (tmp_path / "a.npz").unlink()
+    checkpoints.final([first(3), first(2)])  # nothing unsaved (12 → 12 s): no save
+    assert not (tmp_path / "a.npz").exists()
     with pytest.raises(InputError, match=r"share must be in \(0, 1\]"):
-        Checkpoints(path, share=0.0)
+        Checkpoints(paths, share=0.0)
+
+
+def test_a_failed_save_does_not_stop_the_others(tt3000, tmp_path) -> None:
+    setup, law = matched_setup(tt3000, samples=50)
+    history = learn(setup, law, 1, progress=False)
+    (tmp_path / "file").write_text("not a folder")
+    paths = [tmp_path / "file" / "a.npz", tmp_path / "b.npz"]
+    with pytest.raises(OSError):
+        Checkpoints(paths).final([history, history])
+    assert len(History.load(paths[1])) == 1
 
 
 def test_history_bad_files(tmp_path) -> None:

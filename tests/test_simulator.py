@@ -285,9 +285,14 @@ def test_the_compiled_loop_reads_the_model_it_is_given(monkeypatch) -> None:
     edited = run_trial(make_setup(ilic.load_robot("tt3000"), setup.environment), feedforward)
     assert np.abs(fast.q - edited.q).max() > 1e-4
     # built against another Pinocchio: the reference loop runs, with the same records
-    monkeypatch.setattr(ilic.fast_rollout, "COMPILED_FOR_THIS_PINOCCHIO", False)
+    monkeypatch.setattr(ilic.fast_rollout, "UNAVAILABLE", "built for another Pinocchio")
     assert not ilic.fast_rollout.supports(setup, encoders_in_loop=False)
     _assert_same_records(run_trial(setup, feedforward), fast)
+
+
+def test_the_compiled_loop_is_loaded() -> None:
+    """pip install builds ilic._rollout for the installed Pinocchio (setup.py pins pin)."""
+    assert ilic.fast_rollout.UNAVAILABLE is None
 
 
 def test_the_compiled_loop_rejects_bad_arrays(tt3000) -> None:
@@ -296,12 +301,46 @@ def test_the_compiled_loop_rejects_bad_arrays(tt3000) -> None:
     setup = make_setup(tt3000)
     job = ilic.fast_rollout.prepare(setup, np.zeros((600, 3)), None, *setup.initial_state, 0)
     arguments = dict(job.arguments)
-    for name, value, message in (
-        ("feedback", np.zeros((3, 5)), r"feedback must have shape \(3, 6\)"),
-        ("disturbance", np.zeros((599, 3)), r"disturbance must have shape \(600, 3\)"),
-        ("q0", np.zeros(2), "q0 and v0 must have nv = 3 entries"),
-        ("substeps", 0, "substeps must be >= 1"),
-        ("model_archive", "22 serialization::archive 20 0 0 3", "model_archive is not a model"),
+    for change, message in (
+        ({"feedback": np.zeros((3, 5))}, r"feedback must have shape \(3, 6\)"),
+        ({"disturbance": np.zeros((599, 3))}, r"disturbance must have shape \(600, 3\)"),
+        ({"q0": np.zeros(2)}, "q0 and v0 must have nv = 3 entries"),
+        ({"substeps": 0}, "substeps must be >= 1"),
+        ({"reference_part": np.zeros((600, 2))}, r"reference_part must have shape \(600, 3\)"),
+        ({"contact": True, "normal": np.zeros(2)}, "plane normal has 2 entries, expected 3"),
+        ({"frame": 10_000}, "frame index 10000 is not in the model"),
+        ({"model_archive": "22 serialization::archive 20 0 0 3"}, "model_archive is not a model"),
     ):
         with pytest.raises(ValueError, match=message):
-            _rollout.rollout(**{**arguments, name: value})
+            _rollout.rollout(**{**arguments, **change})
+
+
+def test_fast_rollout_on_axis_subsets(tt3000, panda) -> None:
+    """Selected axes: the Panda hand's z alone against a damped plane, and the TT3000 with
+    X = (q3, q1) against a damped plane across both; the fast path gives the reference's
+    records."""
+    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8])
+    waypoints = [[(0.0, v), (0.3, v + 0.1 * (j % 2))] for j, v in enumerate(q0)]
+    mass = panda.mass_matrix(q0)
+    hand_z = Setup(
+        panda, ilic.FramePosition(panda, "panda_hand", axes=["z"]),
+        TargetImpedance([2.0], [60.0], [1000.0]), FeedbackGains(400.0 * mass, 40.0 * mass),
+        PiecewiseQuintic.from_waypoints(waypoints, 0.6), TrialSettings(500.0, 300),
+    )  # fmt: skip
+    height = float(np.median(run_trial(hand_z).x))
+    joints = Setup(
+        tt3000, ilic.JointSpace(tt3000, axes=[2, 0]), TargetImpedance([40.0, 50.0],
+        [200.0, 200.0], [1000.0, 800.0]), GAINS, paper_reference(244.0),
+        TrialSettings(244.0, 600),
+    )  # fmt: skip
+    free = run_trial(joints)
+    normal = np.array([0.3, 1.0]) / np.hypot(0.3, 1.0)
+    for setup, plane in (
+        (hand_z, CompliantSurface([-1.0], -height, 2000.0, damping=20.0)),
+        (joints, CompliantSurface(normal, float(np.median(free.x @ normal)), 3000.0, damping=50.0)),
+    ):
+        setup = replace(setup, environment=plane)
+        assert ilic.fast_rollout.supports(setup, encoders_in_loop=False)
+        fast = run_trial(setup)
+        _assert_same_records(fast, run_trial(setup, implementation="reference"))
+        assert 0 < fast.contact.sum() < setup.settings.samples
