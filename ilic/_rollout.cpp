@@ -229,6 +229,43 @@ py::tuple rollout(const std::string & model_archive, long frame, bool contact, c
   return py::make_tuple(states, accelerations, applied, diverged, last);
 }
 
+// X, X_dot, X_ddot of a frame's world translation at every sample (the record of a
+// FramePosition task): the translation, and the linear parts of the frame's spatial velocity
+// and classical acceleration in LOCAL_WORLD_ALIGNED, i.e. J q_dot and J q_ddot + J_dot q_dot.
+py::tuple frame_translation_signals(const std::string & model_archive, long frame,
+                                    const Array & q, const Array & v, const Array & a) {
+  const pinocchio::Model model = read_model(model_archive);
+  pinocchio::Data data(model);
+  const long n = model.nv, count = q.ndim() == 2 ? q.shape(0) : 0;
+  if (frame < 0 || frame >= static_cast<long>(model.nframes)) {
+    throw std::invalid_argument("frame index " + std::to_string(frame) +
+                                " is not in the model (" + std::to_string(model.nframes) +
+                                " frames)");
+  }
+  const ConstRowsView qs = rows(q, count, n, "q"), vs = rows(v, count, n, "v");
+  const ConstRowsView as = rows(a, count, n, "a");
+  Array x({count, 3L}), xd({count, 3L}), xdd({count, 3L});
+  RowsView x_rows(x.mutable_data(), count, 3), xd_rows(xd.mutable_data(), count, 3);
+  RowsView xdd_rows(xdd.mutable_data(), count, 3);
+  const auto id = static_cast<pinocchio::FrameIndex>(frame);
+  {
+    py::gil_scoped_release release;
+    for (long i = 0; i < count; ++i) {
+      pinocchio::forwardKinematics(model, data, qs.row(i).transpose(), vs.row(i).transpose(),
+                                   as.row(i).transpose());
+      x_rows.row(i) = pinocchio::updateFramePlacement(model, data, id).translation().transpose();
+      xd_rows.row(i) = pinocchio::getFrameVelocity(model, data, id, pinocchio::LOCAL_WORLD_ALIGNED)
+                           .linear()
+                           .transpose();
+      xdd_rows.row(i) =
+          pinocchio::getFrameClassicalAcceleration(model, data, id, pinocchio::LOCAL_WORLD_ALIGNED)
+              .linear()
+              .transpose();
+    }
+  }
+  return py::make_tuple(x, xd, xdd);
+}
+
 // The benchmarks' compiled floor: `count` ABA evaluations at one state, with no Python
 // between them (benchmarks/trial_tt3000.py). Returns the time in seconds.
 double aba_seconds(const std::string & model_archive, const Array & q, const Array & v,
@@ -261,6 +298,9 @@ PYBIND11_MODULE(_rollout, module) {
              "(states (N, 2nv), accelerations (N, nv), applied u (N, nv), the sample at which "
              "the state became non-finite or a joint ran away, or -1; the last state) of one "
              "trial");
+  module.def("frame_translation_signals", &frame_translation_signals, py::arg("model_archive"),
+             py::arg("frame"), py::arg("q"), py::arg("v"), py::arg("a"),
+             "(X, X_dot, X_ddot), each (N, 3), of a frame's world translation at the samples");
   module.def("aba_seconds", &aba_seconds, py::arg("model_archive"), py::arg("q"), py::arg("v"),
              py::arg("tau"), py::arg("count"),
              "seconds for `count` ABA evaluations at (q, v, tau) in C++ (a benchmark floor)");

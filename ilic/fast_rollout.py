@@ -13,7 +13,8 @@ as a 3-joint ABA, so a Python loop cannot come near the cost of the dynamics the
 - Per RK4 stage the environment needs X only: joint space needs no kinematics, a frame
   position needs forward kinematics and the frame placement, and the Jacobian is computed
   only for stages in contact (J is needed for f = JᵀF).
-- X, Ẋ, Ẍ and F at the samples are computed after the loop, from the recorded q, q̇, q̈.
+- X, Ẋ, Ẍ and F at the samples are computed after the loop, from the recorded q, q̇, q̈
+  (a frame position's in C++ too: :func:`frame_position_signals`).
 
 It covers free space and unilateral planes without inertia (:class:`FreeSpace`,
 :class:`CompliantSurface` with ``mass = 0``) on :class:`JointSpace`, :class:`FramePosition`
@@ -155,6 +156,18 @@ def prepare(
         "runaway_speed": settings.runaway_speed,
     }
     return CompiledTrial(setup, trial, arguments)
+
+
+def frame_position_signals(
+    task: FramePosition, q: np.ndarray, v: np.ndarray, a: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """X, Ẋ = J q̇ and Ẍ = J q̈ + J̇ q̇ of a frame-position task at every sample (selected
+    axes), in C++: one forward kinematics per sample, no Python between them."""
+    assert _rollout is not None, UNAVAILABLE  # callers check UNAVAILABLE
+    archive = task.robot.model.saveToString()
+    signals = _rollout.frame_translation_signals(archive, task.frame_id, q, v, a)
+    rows = list(task.axes)
+    return tuple(np.ascontiguousarray(signal[:, rows]) for signal in signals)
 
 
 def _raise_divergence(setup: Setup, y: np.ndarray, n: int, sample: int, trial: int) -> None:

@@ -25,7 +25,7 @@ from ilic.errors import DivergenceError, InputError
 from ilic.records import TrialRecord
 from ilic.sensing import OnlineVelocity, Sensing
 from ilic.setup import Setup
-from ilic.task_space import JointSpace
+from ilic.task_space import FramePosition, JointSpace
 
 
 class ArmInContact:
@@ -269,6 +269,9 @@ def _task_signals(
     task_out = {name: np.empty((count, m_dim)) for name in ("x", "xd", "xdd", "force")}
     if arm.identity:
         task_out["x"][:], task_out["xd"][:], task_out["xdd"][:] = out["q"], out["v"], out["a"]
+    elif isinstance(arm.task, FramePosition) and fast_rollout.UNAVAILABLE is None:
+        signals = fast_rollout.frame_position_signals(arm.task, out["q"], out["v"], out["a"])
+        task_out["x"][:], task_out["xd"][:], task_out["xdd"][:] = signals
     else:
         for i in range(count):
             q, v = out["q"][i], out["v"][i]

@@ -313,6 +313,11 @@ def test_the_compiled_loop_rejects_bad_arrays(tt3000) -> None:
     ):
         with pytest.raises(ValueError, match=message):
             _rollout.rollout(**{**arguments, **change})
+    q = np.zeros((5, 3))
+    with pytest.raises(ValueError, match="frame index -1 is not in the model"):
+        _rollout.frame_translation_signals(arguments["model_archive"], -1, q, q, q)
+    with pytest.raises(ValueError, match=r"a must have shape \(5, 3\)"):
+        _rollout.frame_translation_signals(arguments["model_archive"], 1, q, q, q[:4])
 
 
 def test_fast_rollout_on_axis_subsets(tt3000, panda) -> None:
