@@ -10,7 +10,6 @@ error contract; it says nothing about the null-space motion, which the joint PD 
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -74,25 +73,66 @@ def plant_matrices(
     """(A, R, contact) at q: A = (M_m + M_E) J R⁻¹ (m×n) of eq. 17 and R = M + JᵀM_E J.
 
     ``robot`` supplies M(q) (e.g. a perturbed model); kinematics come from the setup."""
+    plants, masses, contact = plant_matrices_along(setup, q[None], np.array([time]), robot)
+    return plants[0], masses[0], bool(contact[0])
+
+
+@dataclass(frozen=True)
+class PlantTerms:
+    """At every sample: R = M + JᵀM_E J (N, n, n), J (N, m, n), M_m + M_E (N, m, m), and
+    whether the arm touches the environment (N,)."""
+
+    mass: np.ndarray
+    jacobian: np.ndarray
+    target: np.ndarray
+    contact: np.ndarray
+
+
+def plant_terms_along(
+    setup: Setup, q_all: np.ndarray, times: np.ndarray, robot: RobotModel | None = None
+) -> PlantTerms:
+    """Eq. 17's plant terms at every sample: Pinocchio and the environment are called per
+    sample, the rest is batched. ``robot`` supplies M(q); kinematics come from the setup."""
     task, env = setup.task, setup.environment
-    model = (robot or setup.robot).model
-    mass = pin.crba(model, (robot or setup.robot).data, q)
-    mass = np.triu(mass) + np.triu(mass, 1).T
-    x, jac, _ = task._full(q, None)  # trusted: q comes validated from the profile
+    robot = robot or setup.robot
     rows = list(task.axes)
-    x, jac = x[rows], jac[rows]
-    env_inertia = env.inertia(x, time)
-    target = setup.impedance.inertia
-    contact = env.in_contact(x, time)
-    if env_inertia is not None:
-        target = target + env_inertia
-        mass = mass + jac.T @ env_inertia @ jac
-        contact = True
+    count, n, m = len(q_all), setup.robot.nv, task.dim
+    masses, jacobians = np.empty((count, n, n)), np.empty((count, m, n))
+    contact = np.zeros(count, dtype=bool)
+    env_inertias: dict[int, np.ndarray] = {}
+    for i, q in enumerate(q_all):
+        masses[i] = pin.crba(robot.model, robot.data, q)
+        x, jac, _ = task._full(q, None)  # trusted: q comes validated
+        x, jacobians[i] = x[rows], jac[rows]
+        contact[i] = env.in_contact(x, float(times[i]))
+        env_inertia = env.inertia(x, float(times[i]))
+        if env_inertia is not None:
+            env_inertias[i] = env_inertia
+    masses = np.triu(masses) + np.swapaxes(np.triu(masses, 1), 1, 2)  # CRBA fills the upper part
+    targets = np.repeat(setup.impedance.inertia[None], count, axis=0)
+    for i, env_inertia in env_inertias.items():
+        targets[i] += env_inertia
+        masses[i] += jacobians[i].T @ env_inertia @ jacobians[i]
+        contact[i] = True
+    return PlantTerms(masses, jacobians, targets, contact)
+
+
+def plant_matrices_along(
+    setup: Setup, q_all: np.ndarray, times: np.ndarray, robot: RobotModel | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`plant_matrices` at every sample: A (N, m, n), R (N, n, n), contact (N,)."""
+    terms = plant_terms_along(setup, q_all, times, robot)
+    right = np.swapaxes(terms.target @ terms.jacobian, 1, 2)  # ((M_m + M_E) J)ᵀ, (N, n, m)
     try:
-        a = np.linalg.solve(mass.T, (target @ jac).T).T  # (M_m + M_E) J R⁻¹
-    except np.linalg.LinAlgError as e:
-        raise InputError(f"R = M + JᵀM_E J is singular at q = {np.round(q, 4).tolist()}") from e
-    return a, mass, contact
+        plants = np.swapaxes(np.linalg.solve(np.swapaxes(terms.mass, 1, 2), right), 1, 2)
+    except np.linalg.LinAlgError:
+        n = terms.mass.shape[1]
+        i = next(i for i in range(len(q_all)) if np.linalg.matrix_rank(terms.mass[i]) < n)
+        where = f"sample {i} (t = {times[i]:.4f} s): " if len(q_all) > 1 else ""
+        raise InputError(
+            f"{where}R = M + JᵀM_E J is singular at q = {np.round(q_all[i], 4).tolist()}"
+        ) from None
+    return plants, terms.mass, terms.contact
 
 
 def eq17_profile(
@@ -108,13 +148,7 @@ def eq17_profile(
     q_all = _samples_of(setup, trajectory)
     n, m = setup.robot.nv, setup.task.dim
     time = np.arange(len(q_all)) / setup.settings.sampling_rate
-    plants = np.empty((len(q_all), m, n))
-    contact = np.zeros(len(q_all), dtype=bool)
-    for i, q in enumerate(q_all):
-        try:
-            plants[i], _, contact[i] = plant_matrices(setup, q, float(time[i]), robot)
-        except InputError as e:
-            raise InputError(f"sample {i} (t = {time[i]:.4f} s): {e}") from e
+    plants, _, contact = plant_matrices_along(setup, q_all, time, robot)
     gains = law.gains_along(q_all, m)  # (N, n, m)
     norms = np.linalg.norm(np.eye(n) - gains @ plants, ord=order, axis=(1, 2))
     task_norms = np.linalg.norm(np.eye(m) - plants @ gains, ord=order, axis=(1, 2))
@@ -122,30 +156,32 @@ def eq17_profile(
 
 
 # -- design ------------------------------------------------------------------------
-def model_based_gain(setup: Setup, gamma: float = 0.5) -> Callable[[np.ndarray], np.ndarray]:
+@dataclass(frozen=True)
+class ModelBasedGain:
+    """L(q) = γ R(q) J⁺(q) (M_m + M_E)⁻¹ on the setup's nominal model (design b): a
+    function of q, with :meth:`along` for every sample of a trajectory at once."""
+
+    setup: Setup
+    gamma: float
+
+    def __call__(self, q: np.ndarray) -> np.ndarray:
+        return self.along(np.asarray(q, dtype=float)[None])[0]
+
+    def along(self, q_all: np.ndarray) -> np.ndarray:
+        """L(q_i) at every sample, (N, n, m)."""
+        terms = plant_terms_along(self.setup, q_all, np.zeros(len(q_all)))
+        pseudo_inverse = np.linalg.pinv(terms.jacobian)  # (N, n, m)
+        return self.gamma * terms.mass @ pseudo_inverse @ np.linalg.inv(terms.target)
+
+
+def model_based_gain(setup: Setup, gamma: float = 0.5) -> ModelBasedGain:
     """L(q) = γ R(q) J⁺(q) (M_m + M_E)⁻¹ (design b, J⁺ Moore–Penrose): on the nominal model
     (M_m + M_E) J R⁻¹ L = γ I_m, so the task-space contraction is |1 − γ| everywhere. On a
     redundant arm R J⁺ keeps the update out of the null space's way (the alternative
     γ pinv((M_m + M_E) J R⁻¹) also gives γ I_m but drove the Panda's null space 2.4 rad)."""
     if not 0 < gamma < 2:
         raise InputError(f"gamma must be in (0, 2) for |1 - gamma| < 1, got {gamma}")
-    task, env = setup.task, setup.environment
-    rows = list(task.axes)
-
-    def gain(q: np.ndarray) -> np.ndarray:
-        robot = setup.robot
-        mass = pin.crba(robot.model, robot.data, q)
-        mass = np.triu(mass) + np.triu(mass, 1).T
-        x, jac, _ = task._full(q, None)
-        x, jac = x[rows], jac[rows]
-        target = setup.impedance.inertia
-        env_inertia = env.inertia(x, 0.0)
-        if env_inertia is not None:
-            target = target + env_inertia
-            mass = mass + jac.T @ env_inertia @ jac
-        return gamma * mass @ np.linalg.pinv(jac) @ np.linalg.inv(target)
-
-    return gain
+    return ModelBasedGain(setup, gamma)
 
 
 def design_constant_gain(
@@ -162,7 +198,7 @@ def design_constant_gain(
     if diagonal and m != n:
         raise InputError(f"a diagonal L needs a square task (m = n), got m = {m}, n = {n}")
     pick = np.linspace(0, len(q_all) - 1, min(samples, len(q_all))).round().astype(int)
-    plants = np.stack([plant_matrices(setup, q_all[i])[0] for i in pick])
+    plants = plant_matrices_along(setup, q_all[pick], np.zeros(len(pick)))[0]
     start = np.linalg.pinv(plants.mean(axis=0))
     redundant = m < n
 

@@ -96,11 +96,20 @@ class LearningLaw:
         return array
 
     def gains_along(self, q: np.ndarray, m: int) -> np.ndarray:
-        """L(q_i) at every sample, shape (N, n, m)."""
+        """L(q_i) at every sample, shape (N, n, m). A gain function with an ``along(q)``
+        method (e.g. :class:`ilic.gains.ModelBasedGain`) is evaluated at all samples at once."""
         count, n = q.shape
         if not callable(self.gain):
             return np.broadcast_to(self.gain_at(q[0], n, m), (count, n, m))
-        return np.stack([self.gain_at(q[i], n, m) for i in range(count)])
+        along = getattr(self.gain, "along", None)
+        if along is None:
+            return np.stack([self.gain_at(q[i], n, m) for i in range(count)])
+        gains = check.finite_array(along(q), "learning gain L")
+        if gains.shape != (count, n, m):
+            raise InputError(
+                f"learning gain L along q must be ({count}, {n}, {m}), got {gains.shape}"
+            )
+        return gains
 
     def step(self, q: np.ndarray, w: np.ndarray, m: np.ndarray, sampling_rate: float) -> np.ndarray:
         """m_{k+1} = m_k + Q[L(q_k) w_k] (eq. 16) from sampled q (N, n), w (N, m), m_k (N, n)."""

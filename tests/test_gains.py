@@ -111,3 +111,43 @@ def test_designs() -> None:
     matched = matched_pd_gains(setup)
     mass = setup.robot.mass_matrix(setup.joint_samples.position[1800])
     np.testing.assert_allclose(matched.stiffness[1:, 1:], 25.0 * mass[1:, 1:], rtol=1e-9)
+
+
+def test_a_singular_plant_names_the_sample(monkeypatch) -> None:
+    """R = M + JᵀM_E J singular (here M forced to 0 from sample 5 on): eq. 17's profile
+    names the first such sample, its time and q."""
+    experiment = tt3000_paper()
+    setup = experiment.setup
+    crba, calls = ilic.gains.pin.crba, []
+
+    def failing_crba(model, data, q):
+        calls.append(q)
+        return crba(model, data, q) * (len(calls) <= 5)
+
+    monkeypatch.setattr(ilic.gains.pin, "crba", failing_crba)
+    q = setup.joint_samples.position[:10]
+    message = r"sample 5 \(t = 0\.0205 s\): R = M \+ JᵀM_E J is singular"
+    with pytest.raises(ilic.InputError, match=message):
+        eq17_profile(setup, LearningLaw(np.eye(3)), q)
+
+
+def test_model_based_gain_along_a_trajectory(panda) -> None:
+    """design b, L(q) = γ M J⁺ M_m⁻¹, at all samples at once equals the formula per sample
+    from RobotModel.mass_matrix and the task Jacobian (free space: M_E = 0)."""
+    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8])
+    waypoints = [[(0.0, v), (0.2, v + 0.2)] for v in q0]
+    setup = ilic.Setup(
+        panda, ilic.FramePosition(panda, "panda_hand"),
+        ilic.TargetImpedance([2.0, 3.0, 4.0], [60.0] * 3, [2000.0] * 3),
+        ilic.FeedbackGains(np.full(7, 100.0), np.full(7, 10.0)),
+        PiecewiseQuintic.from_waypoints(waypoints, 0.2), ilic.TrialSettings(100.0, 20),
+    )  # fmt: skip
+    gain = model_based_gain(setup, 0.5)
+    q_all = setup.joint_samples.position
+    along = LearningLaw(gain).gains_along(q_all, 3)
+    inverse_target = np.diag([1 / 2.0, 1 / 3.0, 1 / 4.0])
+    for q, value in zip(q_all, along, strict=True):
+        jac = setup.task.jacobian(q)
+        expected = 0.5 * panda.mass_matrix(q) @ np.linalg.pinv(jac) @ inverse_target
+        np.testing.assert_allclose(value, expected, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(gain(q), value, rtol=1e-12, atol=1e-14)
