@@ -9,11 +9,10 @@ run: a sweep of PD gains on the TT3000 (3600 samples) and on the Panda's table t
 from __future__ import annotations
 
 import json
-import os
 import time
 from dataclasses import replace
 
-from ilic.batch import run_trials
+from ilic.batch import available_cores, run_trials
 from ilic.experiments import panda_table, tt3000_paper
 from ilic.setup import FeedbackGains
 from ilic.simulator import run_trial
@@ -35,7 +34,7 @@ def per_trial(function, size: int) -> float:
 
 
 def main() -> None:
-    threads = os.cpu_count() or 1
+    threads = available_cores()
     for name, base, sizes in (
         ("tt3000_batch", tt3000_paper().setup, (4, 16, 64, 256)),
         ("panda_table_batch", panda_table().setup, (4, 16, 64)),
