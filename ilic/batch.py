@@ -23,7 +23,7 @@ import numpy as np
 
 from ilic import fast_rollout
 from ilic.errors import IlicError, InputError
-from ilic.learning import UpdateLaw, new_history
+from ilic.learning import UpdateLaw, new_history, warn_on_mismatch
 from ilic.records import Checkpoints, History, TrialRecord
 from ilic.setup import Setup
 from ilic.simulator import compiled_trial, finish_compiled_trial, run_trial, trial_inputs
@@ -130,6 +130,8 @@ def learn_many(
         folder = Path(directory)
         folder.mkdir(parents=True, exist_ok=True)
         checkpoints = Checkpoints([folder / f"setup_{b:04d}.npz" for b in range(len(setups))])
+    for b, (setup, law) in enumerate(zip(setups, laws, strict=True)):
+        warn_on_mismatch(setup, law, f"setups[{b}]: ")
     histories = [new_history(s, law) for s, law in zip(setups, laws, strict=True)]
     feedforwards: list[np.ndarray | None] = [None] * len(setups)
     bar = None

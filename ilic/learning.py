@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -142,6 +143,15 @@ class UpdateLaw(Protocol):
         ...
 
 
+def warn_on_mismatch(setup: Setup, law: UpdateLaw, where: str = "") -> None:
+    """Warn when a law that models its setup (``law.mismatch(setup)``, e.g.
+    :class:`ilic.plant_inversion.PlantInversionLaw`) was built for another one."""
+    mismatch = getattr(law, "mismatch", None)
+    message = mismatch(setup) if mismatch is not None else None
+    if message is not None:
+        warnings.warn(f"{where}{message}", UserWarning, stacklevel=3)
+
+
 def setup_metadata(setup: Setup) -> dict[str, Any]:
     """JSON-serialisable description of a setup (for histories and summaries)."""
     robot, settings = setup.robot, setup.settings
@@ -221,6 +231,7 @@ def learn(
     if not isinstance(trials, int) or trials < 1:
         raise InputError(f"trials must be an integer >= 1, got {trials!r}")
     runner = trial_runner or (lambda s, m, k: run_trial(s, m, trial=k))
+    warn_on_mismatch(setup, law)
     if history is None:
         history = new_history(setup, law)
     if len(history):

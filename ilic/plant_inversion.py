@@ -231,6 +231,30 @@ class PlantInversionLaw:
             q_filter,
         )
 
+    def mismatch(self, setup: Setup) -> str | None:
+        """How ``setup`` differs from what this law inverts (None: it does not): another
+        target impedance, PD gains or task make the update a wrong inverse, which may then
+        converge slowly or not at all."""
+        differences = []
+        if setup.task.label != self.task.label or setup.task.axes != self.task.axes:
+            differences.append(f"task {setup.task.label} {list(setup.task.axis_names)}")
+        pairs = (
+            ("M_m", setup.impedance.inertia, self.impedance.inertia),
+            ("C_m", setup.impedance.damping, self.impedance.damping),
+            ("K_m", setup.impedance.stiffness, self.impedance.stiffness),
+            ("K_p", setup.gains.stiffness, self.gains.stiffness),
+            ("K_v", setup.gains.damping, self.gains.damping),
+        )
+        for name, theirs, ours in pairs:
+            if np.shape(theirs) != np.shape(ours) or not np.allclose(theirs, ours):
+                differences.append(name)
+        if not differences:
+            return None
+        return (
+            f"the plant-inversion law was built for other {', '.join(differences)} than the "
+            "setup's (build it with PlantInversionLaw.for_setup(setup))"
+        )
+
     # -- the update ----------------------------------------------------------------------
     def inertia_at(self, q: np.ndarray) -> np.ndarray:
         """M̂(q), checked to be (n, n) and finite."""

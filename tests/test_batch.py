@@ -14,6 +14,7 @@ from ilic.errors import DivergenceError, InputError
 from ilic.experiments import panda_table, tt3000_paper
 from ilic.learning import LearningLaw, learn
 from ilic.perturbations import Perturbations
+from ilic.plant_inversion import PlantInversionLaw
 from ilic.records import History
 from ilic.sensing import EncoderQuantizer, Sensing
 from ilic.setup import FeedbackGains
@@ -70,7 +71,7 @@ def test_a_mixed_batch(sweep) -> None:
 
 def test_learn_many_equals_learn(sweep) -> None:
     experiment, setups = sweep
-    laws = [experiment.law] * len(setups)
+    laws = [PlantInversionLaw.for_setup(s) for s in setups]  # each inverts its own gains
     histories = learn_many(setups[:2], laws[:2], 3)
     for setup, law, history in zip(setups[:2], laws[:2], histories, strict=True):
         alone = learn(setup, law, 3, progress=False)
@@ -107,7 +108,7 @@ def test_a_sweep_goes_on_past_a_diverging_setup(sweep, tmp_path) -> None:
         experiment.law,
         LearningLaw(np.diag([1e7, 1e7, 1e7])),
         LearningLaw(lambda q: np.full((3, 3), np.nan)),  # the update itself fails
-        experiment.law,
+        PlantInversionLaw.for_setup(short[3]),
     ]
     histories = learn_many(short, laws, 3, directory=tmp_path / "sweep")
     assert [len(h) for h in histories] == [3, 1, 1, 3]

@@ -185,3 +185,28 @@ def test_bad_contact_stiffness_and_estimate_input(free_tt3000) -> None:
         PlantInversionLaw.for_setup(free_tt3000, contact_stiffness=-np.eye(3))
     with pytest.raises(InputError, match=r"needs position and force of shape \(N, m\)"):
         estimate_contact_stiffness(np.zeros(5), np.zeros(5), np.zeros(5, dtype=bool))
+
+
+def test_a_law_built_for_other_gains_warns() -> None:
+    """The law inverts the loop it was built for: learn() and learn_many() warn when the
+    setup's PD gains or target differ, and say nothing when they match."""
+    import warnings
+
+    from ilic.batch import learn_many
+    from ilic.setup import FeedbackGains, TrialSettings
+
+    experiment = tt3000_paper()
+    setup = replace(experiment.setup, settings=TrialSettings(244.0, 100))
+    law = experiment.law
+    assert law.mismatch(setup) is None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        learn(setup, law, 1, progress=False)
+    stiffer = replace(setup, gains=FeedbackGains(setup.gains.stiffness * 2, setup.gains.damping))
+    assert "other K_p than the setup's" in law.mismatch(stiffer)
+    softer = replace(setup, impedance=TargetImpedance([50.0, 4.0, 4.0], [200.0] * 3, [800.0] * 3))
+    assert "other M_m, K_m than" in law.mismatch(softer)  # C_m is the paper's 200 already
+    with pytest.warns(UserWarning, match="built for other K_p"):
+        learn(stiffer, law, 1, progress=False)
+    with pytest.warns(UserWarning, match=r"setups\[1\]: the plant-inversion law was built"):
+        learn_many([setup, stiffer], [law, law], 1)
