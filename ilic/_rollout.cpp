@@ -110,12 +110,12 @@ class TrialLoop {
       applied.row(i) = torque.transpose();
       if (disturbance != nullptr) applied.row(i) += disturbance->row(i);
       states.row(i) = y.transpose();
-      const Vector first = acceleration(y.head(n), y.tail(n), torque);
-      accelerations.row(i) = first.transpose();
+      k1.tail(n) = acceleration(y.head(n), y.tail(n), torque);  // q_ddot at the sample
+      accelerations.row(i) = k1.tail(n).transpose();
       if (i == count - 1) break;
       for (long step = 0; step < substeps; ++step) {
         k1.head(n) = y.tail(n);
-        k1.tail(n) = step == 0 ? first : acceleration(y.head(n), y.tail(n), torque);
+        if (step > 0) k1.tail(n) = acceleration(y.head(n), y.tail(n), torque);
         stage.noalias() = y + half * k1;
         slope(stage, torque, k2);
         stage.noalias() = y + half * k2;

@@ -26,7 +26,7 @@ from ilic.errors import IlicError, InputError
 from ilic.learning import UpdateLaw, new_history, warn_on_mismatch
 from ilic.records import Checkpoints, History, TrialRecord
 from ilic.setup import Setup
-from ilic.simulator import compiled_trial, finish_compiled_trial, run_trial, trial_inputs
+from ilic.simulator import compiled_trial, finish_compiled_trial, reference_trial, trial_inputs
 
 
 def run_trials(
@@ -89,7 +89,7 @@ def _run_each(
                     out = running[b].result()
                     outcomes[b] = finish_compiled_trial(setup, inputs[b], trial, out)
                 else:
-                    outcomes[b] = run_trial(setup, feedforwards[b], trial=trial)
+                    outcomes[b] = reference_trial(setup, inputs[b], trial)
             except IlicError as error:
                 outcomes[b] = error
     finally:  # on Ctrl-C, drop the trials not started (those running finish: C++)

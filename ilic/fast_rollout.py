@@ -65,7 +65,7 @@ if UNAVAILABLE is not None:
 
 
 def supports(setup: Setup, encoders_in_loop: bool) -> bool:
-    """Whether :func:`rollout` can run this setup (else use the reference path)."""
+    """Whether the compiled loop can run this setup (else use the reference path)."""
     environment, task = setup.environment, setup.task
     if encoders_in_loop or UNAVAILABLE is not None:
         return False

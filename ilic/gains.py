@@ -67,16 +67,6 @@ def _samples_of(setup: Setup, trajectory: TrialRecord | np.ndarray | None) -> np
     return q
 
 
-def plant_matrices(
-    setup: Setup, q: np.ndarray, time: float = 0.0, robot: RobotModel | None = None
-) -> tuple[np.ndarray, np.ndarray, bool]:
-    """(A, R, contact) at q: A = (M_m + M_E) J R⁻¹ (m×n) of eq. 17 and R = M + JᵀM_E J.
-
-    ``robot`` supplies M(q) (e.g. a perturbed model); kinematics come from the setup."""
-    plants, masses, contact = plant_matrices_along(setup, q[None], np.array([time]), robot)
-    return plants[0], masses[0], bool(contact[0])
-
-
 @dataclass(frozen=True)
 class PlantTerms:
     """At every sample: R = M + JᵀM_E J (N, n, n), J (N, m, n), M_m + M_E (N, m, m), and
@@ -120,7 +110,9 @@ def plant_terms_along(
 def plant_matrices_along(
     setup: Setup, q_all: np.ndarray, times: np.ndarray, robot: RobotModel | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`plant_matrices` at every sample: A (N, m, n), R (N, n, n), contact (N,)."""
+    """Eq. 17's plant at every sample: A = (M_m + M_E) J R⁻¹ (N, m, n), R = M + JᵀM_E J
+    (N, n, n) and the contact flags (N,). ``robot`` supplies M(q) (e.g. a perturbed model);
+    kinematics come from the setup."""
     terms = plant_terms_along(setup, q_all, times, robot)
     right = np.swapaxes(terms.target @ terms.jacobian, 1, 2)  # ((M_m + M_E) J)ᵀ, (N, n, m)
     try:

@@ -224,9 +224,8 @@ def learn(
     after a trial, unless that would spend more than a tenth of the run saving) and on any
     exit, so a failing or interrupted (Ctrl-C) run keeps every finished trial; a trial that
     fails (e.g. diverges) is recorded in ``history.failure`` and its error re-raised after
-    saving. ``history`` continues
-    an earlier run from its last trial's update. ``trial_runner`` replaces
-    :func:`run_trial` (e.g. to add sensing).
+    saving. ``history`` continues an earlier run from its last trial's update.
+    ``trial_runner`` replaces :func:`run_trial` (e.g. to add sensing).
     """
     if not isinstance(trials, int) or trials < 1:
         raise InputError(f"trials must be an integer >= 1, got {trials!r}")

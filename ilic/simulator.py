@@ -204,10 +204,10 @@ def run_trial(
     if implementation == "fast" and fast_rollout.supports(setup, inputs.encoders_in_loop):
         out = compiled_trial(setup, inputs, trial).run()
         return finish_compiled_trial(setup, inputs, trial, out)
-    return _reference_trial(setup, inputs, trial)
+    return reference_trial(setup, inputs, trial)
 
 
-def _reference_trial(setup: Setup, inputs: TrialInputs, trial: int) -> TrialRecord:
+def reference_trial(setup: Setup, inputs: TrialInputs, trial: int) -> TrialRecord:
     """The plain loop: u_i, the environment and RK4 in Python, one sample at a time."""
     settings = setup.settings
     n, count, dt = setup.robot.nv, settings.samples, settings.dt
