@@ -127,6 +127,7 @@ dependencies = [
     "rosbags>=0.11",
     "dask[distributed]>=2026.11",
     "pyarrow>=26.0",
+    "mujoco>=4.2",
 ]
 
 setup(

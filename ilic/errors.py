@@ -54,6 +54,11 @@ class DivergenceError(IlicError):
     """A simulated trial diverged (non-finite or runaway state)."""
 
 
+class MujocoError(IlicError):
+    """MuJoCo cannot build or run the plant: a URDF it cannot compile, a mesh it cannot read,
+    a contact frame without geometry, a surface or a plant difference it cannot express."""
+
+
 class HistoryError(IlicError):
     """A learning history file is missing, truncated, or does not match the setup."""
 

@@ -474,13 +474,13 @@ def _check_meshes(
                 errors.append(
                     f"link {link.name!r} {kind} <mesh> must have a 'filename' attribute, got none"
                 )
-            elif _resolve_mesh(mesh.filename, base, package_dirs) is None:
+            elif resolve_mesh(mesh.filename, base, package_dirs) is None:
                 warnings.append(
                     f"link {link.name!r} {kind} mesh {mesh.filename!r} does not resolve"
                 )
 
 
-def _resolve_mesh(filename: str, base: Path, package_dirs: Sequence[Path]) -> Path | None:
+def resolve_mesh(filename: str, base: Path, package_dirs: Sequence[Path]) -> Path | None:
     """The existing file a mesh URI names, or None.
 
     ``package://pkg/sub`` -> ``<d>/pkg/sub`` for d in package_dirs, then the URDF

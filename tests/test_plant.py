@@ -62,7 +62,8 @@ def test_the_ideal_plant_is_the_model(tt3000) -> None:
     assert plant.model is tt3000.model
     assert not plant.friction_on and not plant.saturation_on and plant.delay == 0
     assert setup.describe()["plant"] == {
-        "label": "ideal", "differences": [], "inertia": {}, "friction": None,
+        "label": "ideal", "engine": {"engine": "ilic"}, "differences": [], "inertia": {},
+        "friction": None,
         "actuators": {"effort_limit": [None, None, None], "delay_samples": 0, "delay_s": 0.0},
     }  # fmt: skip
     # Plant() with no part is the model too

@@ -210,6 +210,14 @@ SCHEMA: dict[str, Any] = {
         "dynamics_bound": NUMBER,
         "noise_bound": NUMBER,
         "seed": INTEGER,
+        "engine": _choice("ilic", "mujoco"),
+        "surface_friction": NUMBER,
+        "contact_frame": STRING,
+        "contact_geometry": _choice("sphere", "link"),
+        "contact_radius": NUMBER,
+        "integrator": _choice("RK4", "implicitfast", "implicit", "Euler"),
+        "mujoco_substeps": INTEGER,
+        "mujoco_impedance": NUMBER,
     },
     "trial": {
         "sampling_rate": _required(NUMBER),
@@ -461,7 +469,7 @@ def _plant(spec: ExperimentSpec, experiment):
     table = dict(spec.data["plant"])
     name = table.pop("scenario")
     changes = PlantChanges(**table) if table else None
-    if "damping" in spec.data.get("environment", {}):
+    if "damping" in spec.data.get("environment", {}) and table.get("engine") != "mujoco":
         contact = scenario(name, experiment.setup.robot.name).contact
         if contact.get("hunt_crossley"):
             raise spec.error(
@@ -470,7 +478,7 @@ def _plant(spec: ExperimentSpec, experiment):
                 "plane's stiffness (c = 1.5 alpha k): set plant.hunt_crossley_alpha [s/m] "
                 "instead",
             )
-    return varied_scenario(experiment, name, changes)
+    return varied_scenario(experiment, name, changes)  # MuJoCo's refusals name [plant] too
 
 
 def _robot(spec: ExperimentSpec):

@@ -42,6 +42,7 @@ from ilic.experiments.experiment import Experiment
 from ilic.experiments.robustness import rig_measurement, rig_sensing
 from ilic.laws.measurement import Measurement
 from ilic.robot import RobotModel
+from ilic.sim.engine import MujocoEngine, engine_spec
 from ilic.sim.perturbations import Perturbations
 from ilic.sim.plant import (
     Actuators,
@@ -130,13 +131,16 @@ class Scenario:
                 f"{setup.robot.name!r}"
             )
         environment = setup.environment
-        if self.contact:
+        contact = dict(self.contact)
+        on_mujoco = self.plant is not None and isinstance(self.plant.engine, MujocoEngine)
+        if on_mujoco:  # MuJoCo's contact is its own linear soft contact: no Hunt–Crossley law
+            contact = {k: v for k, v in contact.items() if k not in ("hunt_crossley", "alpha")}
+        if contact:
             if not isinstance(environment, CompliantSurface):
                 raise InputError(
                     f"scenario {self.name!r} changes a compliant surface, the experiment's "
                     f"environment is {type(environment).__name__}"
                 )
-            contact = dict(self.contact)
             if contact.get("hunt_crossley"):  # c = 1.5 α k on the experiment's own surface
                 alpha = contact.pop("alpha", HUNT_CROSSLEY_ALPHA)
                 contact["damping"] = 1.5 * alpha * environment.stiffness
@@ -252,6 +256,10 @@ REALISTIC: dict[str, Callable[[], Scenario]] = {
 
 # -- varying a scenario --------------------------------------------------------------------
 
+#: The ``[plant]`` keys that set the MuJoCo plant's options (:class:`PlantChanges`).
+MUJOCO_KEYS = ("contact_frame", "contact_geometry", "contact_radius", "integrator",
+               "mujoco_substeps", "mujoco_impedance")  # fmt: skip
+
 
 @dataclass(frozen=True)
 class PlantChanges:
@@ -268,7 +276,15 @@ class PlantChanges:
     - ``initial_state_bound``, ``dynamics_bound``, ``noise_bound``: b_q0 [rad | m, rad/s |
       m/s], b_d [N m | N], b_n [units of w] of Theorem 2 (Section 4, eqs. 45–47;
       :class:`ilic.sim.perturbations.Perturbations`);
-    - ``seed``: the seed of the sensors' noise and of those perturbations.
+    - ``seed``: the seed of the sensors' noise and of those perturbations;
+    - ``engine``: what integrates the plant, ``"ilic"`` or ``"mujoco"`` (:mod:`ilic.sim.engine`),
+      with MuJoCo's ``contact_frame``, ``contact_geometry`` (``"sphere"`` or ``"link"``),
+      ``contact_radius`` [m], ``integrator``, ``mujoco_substeps`` and ``mujoco_impedance``
+      (:class:`~ilic.sim.engine.MujocoEngine`); on MuJoCo the scenario's Hunt–Crossley contact
+      does not apply (MuJoCo's contact is its own);
+    - ``surface_friction`` μ [-]: the surface's Coulomb friction (on MuJoCo the contact
+      pair's, along the world's tangent plane; on ilic's engine the surface's, along its
+      tangent in task coordinates).
     """
 
     payload: float | None = None  # [kg]
@@ -281,6 +297,14 @@ class PlantChanges:
     dynamics_bound: float = 0.0  # b_d
     noise_bound: float = 0.0  # b_n
     seed: int | None = None
+    engine: str | None = None  # "ilic" | "mujoco"
+    contact_frame: str | None = None
+    contact_geometry: str | None = None  # "sphere" | "link"
+    contact_radius: float | None = None  # [m]
+    integrator: str | None = None
+    mujoco_substeps: int | None = None
+    mujoco_impedance: float | None = None
+    surface_friction: float | None = None  # μ
 
     def __post_init__(self) -> None:
         for name, unit in (("payload", "kg"), ("mass_scale", ""), ("friction_scale", ""),
@@ -298,6 +322,33 @@ class PlantChanges:
         if self.payload_frame is not None and not isinstance(self.payload_frame, str):
             frame = self.payload_frame
             raise InputError(f"plant.payload_frame must be a frame name, got {frame!r}")
+        if self.surface_friction is not None:
+            friction = check.non_negative(self.surface_friction, "plant.surface_friction")
+            object.__setattr__(self, "surface_friction", friction)
+        mujoco = {
+            name: getattr(self, name) for name in MUJOCO_KEYS if getattr(self, name) is not None
+        }
+        engine = self.engine
+        if mujoco and engine != "mujoco":
+            raise InputError(
+                f"plant.{next(iter(mujoco))} is an option of the MuJoCo plant: set plant.engine "
+                "= 'mujoco'"
+            )
+        if engine is not None:
+            engine_spec(engine)  # a known name
+
+    def engine_spec(self) -> str | MujocoEngine | None:
+        """The plant's engine: None (the scenario's own), ``"ilic"`` or a MujocoEngine."""
+        if self.engine is None:
+            return None
+        if self.engine == "ilic":
+            return "ilic"
+        options = {
+            "contact_frame": self.contact_frame, "contact_geometry": self.contact_geometry,
+            "contact_radius": self.contact_radius, "integrator": self.integrator,
+            "substeps": self.mujoco_substeps, "impedance": self.mujoco_impedance,
+        }  # fmt: skip
+        return MujocoEngine(**{k: v for k, v in options.items() if v is not None})
 
     @property
     def bounds(self) -> tuple[float, float, float]:
@@ -332,10 +383,19 @@ class PlantChanges:
             actuators = replace(actuators or Actuators(None), delay=self.delay)
             changed.append(f"{self.delay} samples of delay")
         new_plant = plant
+        engine = self.engine_spec()
         if changed:  # the plant's own parts changed
             label = base.name if plant is None else plant.label
-            new_plant = Plant(inertia, friction, actuators, label=f"{label}, varied")
+            current = "ilic" if plant is None else plant.engine
+            new_plant = Plant(inertia, friction, actuators, label=f"{label}, varied",
+                              engine=current)  # fmt: skip
+        if engine is not None:
+            new_plant = replace(new_plant or Plant(label=base.name), engine=engine)
+            changed.append("on MuJoCo" if isinstance(engine, MujocoEngine) else "on ilic's engine")
         contact = dict(base.contact)
+        if self.surface_friction is not None:
+            contact["friction"] = self.surface_friction
+            changed.append(f"surface friction mu = {self.surface_friction:g}")
         if self.hunt_crossley_alpha is not None:
             if not contact.get("hunt_crossley"):
                 raise InputError(

@@ -3,8 +3,9 @@
 Each trial that the compiled loop supports (:func:`ilic.sim.compiled.supports`) runs it on a
 pool of threads, one per core: the loop releases the GIL, so the trials' dynamics run in
 parallel, while their inputs and records (Python, and the robots' shared Pinocchio data) are
-made on the calling thread. Any other setup runs :func:`ilic.sim.trial.reference_trial`,
-one by one. The setups are independent: each has its own robot, gains, reference,
+made on the calling thread. Any other setup runs :func:`ilic.sim.trial.engine_trial` (the
+reference loop, or MuJoCo's trial for a plant on MuJoCo), one by one. The setups are
+independent: each has its own robot, gains, reference,
 feedforward, environment and perturbations. Records equal :func:`ilic.run_trial`'s
 (tests/test_batch.py).
 
@@ -24,7 +25,8 @@ from ilic.errors import IlicError, InputError
 from ilic.sim import compiled
 from ilic.sim.record import TrialRecord
 from ilic.sim.setup import Setup
-from ilic.sim.trial import compiled_trial, finish_compiled_trial, reference_trial, trial_inputs
+from ilic.sim.trial import compiled_trial, engine_trial, finish_compiled_trial
+from ilic.sim.trial_inputs import trial_inputs
 
 
 def run_trials(
@@ -87,7 +89,7 @@ def run_each(
                     out = running[b].result()
                     outcomes[b] = finish_compiled_trial(setup, inputs[b], trial, out)
                 else:
-                    outcomes[b] = reference_trial(setup, inputs[b], trial)
+                    outcomes[b] = engine_trial(setup, inputs[b], trial)
             except IlicError as error:
                 outcomes[b] = error
     finally:  # on Ctrl-C, drop the trials not started (those running finish: C++)

@@ -83,6 +83,8 @@ def unsupported(setup: Setup) -> str | None:
     environment, task = setup.environment, setup.task
     if UNAVAILABLE is not None:
         return f"the compiled loop is off: {UNAVAILABLE}"
+    if setup.plant_model.mujoco is not None:
+        return "its plant runs on MuJoCo"
     if not isinstance(task, JointSpace | FramePosition | FramePose):
         return f"its task space {type(task).__name__} is not joint space, a frame position or pose"
     if isinstance(environment, FreeSpace):

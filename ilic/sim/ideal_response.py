@@ -2,7 +2,8 @@
 environment (eqs. 21–22), the motion and force that learning should converge to.
 
 (M_m + M_E(X)) Ẍ = k_E(X, Ẋ, t) − C_m(Ẋ − Ẋ_d) − K_m(X − X_d),  F_e = −M_E Ẍ_e + k_E,
-(for the eq. 44 form of Remark 5 the right side gains M_m Ẍ_d − F_d),
+(for the eq. 44 form of Remark 5 the right side gains M_m Ẍ_d − F_d), against the environment
+the plant realises (:attr:`Setup.realised_environment`: on MuJoCo, the surface its probe measured),
 integrated from X_e(0) = X_d(0), Ẋ_e(0) = Ẋ_d(0) by scipy's DOP853 (an integrator
 independent of the trial simulator's RK4), evaluated at the sample times.
 """
@@ -44,7 +45,7 @@ def ideal_response(
     """Integrate eqs. 21–22 for the setup's impedance, environment and task reference."""
     if not isinstance(setup, Setup):
         raise InputError(f"setup must be an ilic.Setup, got {type(setup).__name__} {setup!r}")
-    impedance, env = setup.impedance, setup.environment
+    impedance, env = setup.impedance, setup.realised_environment
     m = impedance.dim
     time = setup.settings.time
     x0, v0, _ = setup.task_reference_at(time[:1])

@@ -32,6 +32,7 @@ import pinocchio as pin
 from ilic import _validation as check
 from ilic.errors import FrameNotFoundError, InputError, JointNotFoundError
 from ilic.robot import RobotModel
+from ilic.sim.engine import Engine, MujocoEngine, engine_spec
 
 #: Per-joint values: one per joint in the order of q, one for every joint, or {joint: value}.
 PerJoint = float | Sequence[float] | np.ndarray | Mapping[str, float]
@@ -210,14 +211,19 @@ class Actuators:
 class Plant:
     """How the simulated arm differs from the nominal model; every part is optional and
     None means no difference of that kind (``Plant()`` is the model itself). ``label``
-    names the plant in the history (e.g. a scenario's name)."""
+    names the plant in the history (e.g. a scenario's name). ``engine`` is what integrates
+    it (:mod:`ilic.sim.engine`): ``"ilic"``, ilic's trial loop, or ``"mujoco"`` (or a
+    :class:`~ilic.sim.engine.MujocoEngine` with its options), MuJoCo with contact by
+    geometry (docs/mujoco_plant.md)."""
 
     inertia: InertialDifferences | None = None
     friction: JointFriction | None = None
     actuators: Actuators | None = None
     label: str = "custom"
+    engine: Engine | str = "ilic"
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "engine", engine_spec(self.engine))
         for name, kind in (("inertia", InertialDifferences), ("friction", JointFriction),
                            ("actuators", Actuators)):  # fmt: skip
             value = getattr(self, name)
@@ -245,6 +251,12 @@ class PlantModel:
     delay: int
     spec: Plant | None
     inertial: dict[str, Any]
+
+    @property
+    def mujoco(self) -> MujocoEngine | None:
+        """The MuJoCo engine's options where MuJoCo integrates this plant (None: ilic's loop)."""
+        engine = None if self.spec is None else self.spec.engine
+        return engine if isinstance(engine, MujocoEngine) else None
 
     @property
     def friction_on(self) -> bool:
@@ -287,8 +299,10 @@ class PlantModel:
 
     def describe(self) -> dict[str, Any]:
         """JSON-serialisable description (strict JSON: null for no limit)."""
+        engine = self.mujoco
         return {
             "label": "ideal" if self.spec is None else self.spec.label,
+            "engine": {"engine": "ilic"} if engine is None else engine.describe(),
             "differences": self.differences,
             "inertia": self.inertial,
             "friction": None if not self.friction_on else {
@@ -432,26 +446,57 @@ def link_inertia(model: pin.Model, link: str) -> tuple[int, pin.SE3, pin.Inertia
     return joint, frame.placement, frame.placement.actInv(own)
 
 
-def _with_inertial_errors(
+def changed_link_inertias(
     robot: RobotModel, errors: InertialDifferences
-) -> tuple[pin.Model, dict[str, Any]]:
-    """A copy of the robot's model with the link errors and the payload, and their
-    description (with the nominal and plant masses)."""
-    model = pin.Model(robot.model)
+) -> list[tuple[LinkDifference, pin.Inertia, pin.Inertia]]:
+    """(difference, the URDF's inertia, the plant's inertia) of each link ``errors`` names,
+    both spatial inertias in the link's frame (the URDF link frame, which is also MuJoCo's
+    body frame); FrameNotFoundError for a link the robot does not have."""
     links = robot.link_names
-    described: list[dict[str, Any]] = []
+    changed = []
     for entry in errors.links:
         if entry.link not in links:
             raise FrameNotFoundError(
                 f"plant.inertia.links names link {entry.link!r}, which robot {robot.name!r} "
                 f"does not have or which is fixed to the world; links: {', '.join(links)}"
             )
-        joint, placement, own = link_inertia(model, entry.link)
-        changed = pin.Inertia(
+        _, _, own = link_inertia(robot.model, entry.link)
+        plant = pin.Inertia(
             own.mass * entry.mass_scale,
             own.lever + entry.com_offset,
             entry.rotational_inertia(own.inertia),
         )
+        changed.append((entry, own, plant))
+    return changed
+
+
+def payload_frame(robot: RobotModel, payload: Payload) -> pin.Frame:
+    """The Pinocchio frame a payload is fixed to; FrameNotFoundError or InputError when the
+    frame does not exist or is fixed to the world."""
+    model = robot.model
+    if not model.existFrame(payload.frame):
+        raise FrameNotFoundError(
+            f"plant.inertia.payload.frame {payload.frame!r} is not a frame of robot "
+            f"{robot.name!r}; frames: {', '.join(robot.frame_names)}"
+        )
+    frame = model.frames[model.getFrameId(payload.frame)]
+    if frame.parentJoint == 0:
+        raise InputError(
+            f"plant.inertia.payload.frame {payload.frame!r} is fixed to the world: a payload "
+            "there does not load the arm"
+        )
+    return frame
+
+
+def _with_inertial_errors(
+    robot: RobotModel, errors: InertialDifferences
+) -> tuple[pin.Model, dict[str, Any]]:
+    """A copy of the robot's model with the link errors and the payload, and their
+    description (with the nominal and plant masses)."""
+    model = pin.Model(robot.model)
+    described: list[dict[str, Any]] = []
+    for entry, own, changed in changed_link_inertias(robot, errors):
+        joint, placement, _ = link_inertia(model, entry.link)
         delta = (
             placement.act(changed).toDynamicParameters() - placement.act(own).toDynamicParameters()
         )
@@ -459,17 +504,7 @@ def _with_inertial_errors(
         described.append({**entry.describe(), "nominal_mass": own.mass, "plant_mass": changed.mass})
     payload = errors.payload
     if payload is not None:
-        if not model.existFrame(payload.frame):
-            raise FrameNotFoundError(
-                f"plant.inertia.payload.frame {payload.frame!r} is not a frame of robot "
-                f"{robot.name!r}; frames: {', '.join(robot.frame_names)}"
-            )
-        frame = model.frames[model.getFrameId(payload.frame)]
-        if frame.parentJoint == 0:
-            raise InputError(
-                f"plant.inertia.payload.frame {payload.frame!r} is fixed to the world: a payload "
-                "there does not load the arm"
-            )
+        frame = payload_frame(robot, payload)
         _add_to_joint(
             model, int(frame.parentJoint), frame.placement.act(payload.body()).toDynamicParameters()
         )

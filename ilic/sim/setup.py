@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -22,6 +22,9 @@ from ilic.sim.plant import Plant, PlantModel, check_holds, check_integrable, res
 from ilic.sim.sensing import Sensing
 from ilic.tasks.base import TaskSpace
 from ilic.tasks.joint_space import JointSpace
+
+if TYPE_CHECKING:
+    from ilic.sim.mujoco_plant.arm import MujocoArm
 
 
 @dataclass(frozen=True)
@@ -262,15 +265,19 @@ class Setup:
 
     def _check_plant(self) -> None:
         """The plant resolves on the robot, holds the arm at q_d(0) and integrates stably;
-        a frictional surface has a tangent in one unit."""
+        on ilic's engine a frictional surface has a tangent in one unit (on MuJoCo's, friction
+        acts along the world's tangent plane, which any task sees)."""
         if self.plant is not None and not isinstance(self.plant, Plant):
             raise InputError(f"plant must be an ilic.sim.plant.Plant or None, got {self.plant!r}")
         plant = self.plant_model
         q0 = self.joint_samples.position[0]
         check_holds(plant, q0)
-        check_integrable(plant, q0, self.settings.dt / self.settings.substeps)
+        if plant.mujoco is not None:
+            self.mujoco_arm  # noqa: B018  # MuJoCo's refusals (a URDF, a mesh, a surface) now
+        else:
+            check_integrable(plant, q0, self.settings.dt / self.settings.substeps)
         env = self.environment
-        if isinstance(env, CompliantSurface) and env.friction > 0:
+        if isinstance(env, CompliantSurface) and env.friction > 0 and plant.mujoco is None:
             units = self.task.units
             axes = range(self.task.dim) if env.friction_axes is None else env.friction_axes
             if len({units[j] for j in axes}) > 1:
@@ -286,6 +293,36 @@ class Setup:
     def plant_model(self) -> PlantModel:
         """The plant the simulator integrates (:func:`ilic.sim.plant.resolve_plant`)."""
         return resolve_plant(self.plant, self.robot)
+
+    @property
+    def mujoco_arm(self) -> MujocoArm | None:
+        """The plant compiled by MuJoCo where it runs on MuJoCo (None: on ilic's engine); built
+        once and shared by copies of this setup (:mod:`ilic.sim.mujoco_plant.arm`)."""
+        if self.plant_model.mujoco is None:
+            return None
+        from ilic.sim.mujoco_plant.arm import ArmRequest, mujoco_arm
+
+        return mujoco_arm(ArmRequest(
+            self.robot, self.plant_model, self.task, self.environment,  # type: ignore[arg-type]
+            self.settings.dt, self.settings.substeps, self.joint_samples.position,
+            self.task_samples.position,
+        ))  # fmt: skip
+
+    @property
+    def realised_environment(self) -> Environment:
+        """The environment the plant realises: ``environment`` on ilic's engine; on MuJoCo the
+        surface its contact realises, as its probe measured it
+        (:class:`ilic.sim.mujoco_plant.surface.SurfaceProbe`), without the surface friction
+        where ilic's surface cannot express it (a joint-space task, whose tangent mixes m and
+        rad: MuJoCo's friction acts in the world's tangent plane)."""
+        environment: Environment = self.environment  # type: ignore[assignment]  # set
+        arm = self.mujoco_arm
+        if arm is None or arm.probe is None or not isinstance(environment, CompliantSurface):
+            return environment
+        surface = arm.probe.environment(environment)
+        if isinstance(self.task, JointSpace) and surface.friction > 0:
+            surface = replace(surface, friction=0.0)
+        return surface
 
     def describe(self) -> dict[str, Any]:
         """JSON-serialisable description of the setup (for histories and summaries)."""
@@ -331,6 +368,9 @@ class Setup:
                 contact.append("nonlinear_stiffness")
         plant["differences"] = [*plant["differences"], *contact]
         plant["actuators"]["delay_s"] = plant["actuators"]["delay_samples"] * self.settings.dt
+        arm = self.mujoco_arm
+        if arm is not None:
+            plant["mujoco"] = arm.describe()
         return plant
 
     # -- sampled references --------------------------------------------------

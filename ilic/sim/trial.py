@@ -9,76 +9,19 @@ plain Python loop (:func:`reference_trial`) elsewhere.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ilic import _validation as check
-from ilic.environments.compliant_surface import CompliantSurface
 from ilic.errors import DivergenceError, InputError
 from ilic.sim import compiled
 from ilic.sim.arm_in_contact import ArmInContact
 from ilic.sim.record import TrialRecord
-from ilic.sim.sensing import OnlineVelocity, Sensing
+from ilic.sim.recording import task_signals, trial_record
+from ilic.sim.sensing import OnlineVelocity
 from ilic.sim.setup import Setup
-from ilic.tasks.frame_position import FramePosition
-
-
-@dataclass(frozen=True)
-class TrialInputs:
-    """One trial's validated inputs: m_k, d_k (eq. 45), the initial state, ŵ's noise and
-    the sensing (perturbations drawn for this trial)."""
-
-    m_k: np.ndarray
-    d_k: np.ndarray | None
-    q: np.ndarray
-    v: np.ndarray
-    noise: np.ndarray | None
-    sensing: Sensing | None
-
-    @property
-    def encoders_in_loop(self) -> bool:
-        return self.sensing is not None and self.sensing.encoders is not None
-
-
-def trial_inputs(
-    setup: Setup,
-    feedforward: ArrayLike | None = None,
-    *,
-    trial: int = 0,
-    initial_state: tuple[ArrayLike, ArrayLike] | None = None,
-    disturbance: ArrayLike | None = None,
-) -> TrialInputs:
-    """Validate :func:`run_trial`'s arguments and draw the trial's perturbations."""
-    check.instance(setup, Setup, "setup", "an ilic.Setup")
-    trial = check.integer(trial, "trial", 0)
-    settings = setup.settings
-    n, count, dt = setup.robot.nv, settings.samples, settings.dt
-    m_k = (
-        np.zeros((count, n))
-        if feedforward is None
-        else check.samples(feedforward, count, n, "feedforward")
-    )
-    d_k = None if disturbance is None else check.samples(disturbance, count, n, "disturbance")
-    if initial_state is None:
-        q, v = setup.initial_state
-    else:
-        q = check.vector(initial_state[0], n, "initial_state[0] (q)")
-        v = check.vector(initial_state[1], n, "initial_state[1] (v)")
-    q, v = q.copy(), v.copy()
-    noise = None
-    perturbations = setup.perturbations
-    if perturbations is not None and perturbations.active:
-        drawn = perturbations.draw(trial, q, v, count, dt, setup.task.dim)
-        if initial_state is None:
-            q, v = drawn.initial_position, drawn.initial_velocity
-        if drawn.dynamics is not None:
-            d_k = drawn.dynamics if d_k is None else d_k + drawn.dynamics
-        noise = drawn.noise
-    sensing = setup.sensing if setup.sensing is not None and setup.sensing.active else None
-    return TrialInputs(m_k, d_k, q, v, noise, sensing)
+from ilic.sim.trial_inputs import TrialInputs, trial_inputs
 
 
 def compiled_trial(setup: Setup, inputs: TrialInputs, trial: int) -> compiled.CompiledTrial:
@@ -95,8 +38,10 @@ def finish_compiled_trial(
     setup: Setup, inputs: TrialInputs, trial: int, out: dict[str, np.ndarray]
 ) -> TrialRecord:
     """The record of a trial the compiled loop ran: task signals at the samples, w, ŵ."""
-    task_out, contact = _task_signals(ArmInContact(setup), out, setup.settings.time)
-    return _record(setup, inputs.sensing, inputs.noise, trial, inputs.m_k, out, task_out, contact)
+    task_out, contact = task_signals(ArmInContact(setup), out, setup.settings.time)
+    return trial_record(
+        setup, inputs.sensing, inputs.noise, trial, inputs.m_k, out, task_out, contact
+    )
 
 
 def run_trial(
@@ -122,9 +67,21 @@ def run_trial(
     inputs = trial_inputs(
         setup, feedforward, trial=trial, initial_state=initial_state, disturbance=disturbance
     )
+    if setup.plant_model.mujoco is not None:
+        return engine_trial(setup, inputs, trial)
     if implementation == "fast" and compiled.supports(setup, inputs.encoders_in_loop):
         out = compiled_trial(setup, inputs, trial).run()
         return finish_compiled_trial(setup, inputs, trial, out)
+    return reference_trial(setup, inputs, trial)
+
+
+def engine_trial(setup: Setup, inputs: TrialInputs, trial: int) -> TrialRecord:
+    """The trial on the setup's engine without the compiled loop: MuJoCo's for a plant on
+    MuJoCo, else the reference loop."""
+    if setup.plant_model.mujoco is not None:
+        from ilic.sim.mujoco_plant.trial import mujoco_trial
+
+        return mujoco_trial(setup, inputs, trial)
     return reference_trial(setup, inputs, trial)
 
 
@@ -183,88 +140,4 @@ def reference_trial(setup: Setup, inputs: TrialInputs, trial: int) -> TrialRecor
                 f"trial {trial} diverged at t = {time[i + 1]:.4f} s (sample {i + 1} of {count}): "
                 f"{setup.robot.joint_names[j]} speed {v[j]:.4g} exceeds runaway_speed {limit:g}"
             )
-    return _record(setup, sensing, noise, trial, m_k, out, task_out, contact)
-
-
-def _task_signals(
-    arm: ArmInContact, out: dict[str, np.ndarray], time: np.ndarray
-) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """X, Ẋ, Ẍ, F and the contact flag at the samples from the recorded q, q̇, q̈
-    (environments without inertia; kinematics only, the same for the plant and the model)."""
-    count = len(time)
-    m_dim = len(arm.rows)
-    task_out = {name: np.empty((count, m_dim)) for name in ("x", "xd", "xdd", "force")}
-    if arm.identity:
-        task_out["x"][:], task_out["xd"][:], task_out["xdd"][:] = out["q"], out["v"], out["a"]
-    elif isinstance(arm.task, FramePosition) and compiled.UNAVAILABLE is None:
-        signals = compiled.frame_position_signals(arm.task, out["q"], out["v"], out["a"])
-        task_out["x"][:], task_out["xd"][:], task_out["xdd"][:] = signals
-    else:
-        for i in range(count):
-            q, v = out["q"][i], out["v"][i]
-            x, jac, jdv = arm.kinematics(q, v)
-            task_out["x"][i], task_out["xd"][i] = x, jac @ v
-            task_out["xdd"][i] = jac @ out["a"][i] + jdv
-    env = arm.environment
-    if isinstance(env, CompliantSurface):
-        task_out["force"][:] = env.forces(task_out["x"], task_out["xd"])
-    else:
-        for i in range(count):
-            task_out["force"][i] = env.force(task_out["x"][i], task_out["xd"][i], time[i])
-    contact = np.any(task_out["force"] != 0, axis=1)
-    return task_out, contact
-
-
-def _record(
-    setup: Setup,
-    sensing: Sensing | None,
-    noise: np.ndarray | None,
-    trial: int,
-    m_k: np.ndarray,
-    out: dict[str, np.ndarray],
-    task_out: dict[str, np.ndarray],
-    contact: np.ndarray,
-) -> TrialRecord:
-    """The trial's record: the true state with w (eq. 13 or 44), finiteness checked, and
-    what the sensors read (:func:`_sensed_signals`); ŵ is left to the learner (NaN)."""
-    time, count = setup.settings.time, setup.settings.samples
-    ref = setup.task_samples
-    w = setup.impedance.error(
-        task_out["x"], task_out["xd"], task_out["xdd"], task_out["force"],
-        ref.position, ref.velocity, ref.acceleration,
-        form=setup.error_form, desired_force=setup.desired_force,
-    )  # fmt: skip
-    for name, values in (*task_out.items(), ("w", w)):
-        bad = ~np.isfinite(values)
-        if bad.any():
-            i = int(np.argwhere(bad)[0, 0])
-            raise DivergenceError(
-                f"trial {trial} diverged at t = {time[i]:.4f} s (sample {i} of {count}): "
-                f"{name} is not finite"
-            )
-    q_measured, force_measured = _sensed_signals(sensing, noise, out["q"], task_out, trial)
-    return TrialRecord(
-        time=time, m=m_k, w=w, w_measured=np.full_like(w, np.nan), contact=contact,
-        q_measured=q_measured, force_measured=force_measured, **out, **task_out,
-    )  # fmt: skip
-
-
-def _sensed_signals(
-    sensing: Sensing | None,
-    noise: np.ndarray | None,
-    q: np.ndarray,
-    task_out: dict[str, np.ndarray],
-    trial: int,
-) -> tuple[np.ndarray, np.ndarray]:
-    """(q, F) as the controller logs them: q after the encoders, F after the force sensor,
-    plus Section 4's measurement noise n_k (eq. 46), which enters ŵ through F̂ with unit
-    weight (eqs. 13 and 44 are affine in F). Velocities and accelerations are not sensed:
-    the learner estimates them off-line from the logged q (Remark 3)."""
-    force = task_out["force"]
-    if sensing is None:
-        q_measured, force_measured = q.copy(), force.copy()
-    else:
-        q_measured, force_measured = sensing.readings(q, force, trial)
-    if noise is not None:  # eq. 46: ŵ_k = w_k + n_k
-        force_measured = force_measured + noise
-    return q_measured, force_measured
+    return trial_record(setup, sensing, noise, trial, m_k, out, task_out, contact)

@@ -109,6 +109,30 @@ class TaskSpace(ABC):
         """f = Jᵀ(q) F (eq. 5): a task-space force as joint torques."""
         return self.jacobian(q).T @ check.vector(force, self.dim, "force")
 
+    def contact_force(
+        self, q: np.ndarray, frame_id: int, point: np.ndarray, force: np.ndarray
+    ) -> np.ndarray:
+        """F (dim,): the task force that a contact force ``force`` [N] (world axes), applied
+        to the robot at ``point`` [m] (world) on the body of frame ``frame_id``, gives in this
+        task's coordinates, as a force–torque sensor at the task's frame reports it; the
+        default is the generalised force J_pᵀ f on the selected joints (eq. 5 with X = q),
+        which the frame tasks override. ``q`` is not checked (a trial's own state)."""
+        return self._contact_wrench_torques(q, frame_id, point, force)[self._rows]
+
+    def _contact_wrench_torques(
+        self, q: np.ndarray, frame_id: int, point: np.ndarray, force: np.ndarray
+    ) -> np.ndarray:
+        """τ = J_pᵀ f, the joint torques of a force f at a point of a frame's body."""
+        model, data = self.robot.model, self.robot.data
+        update_kinematics(model, data, q, None)
+        pin.updateFramePlacement(model, data, frame_id)
+        origin = data.oMf[frame_id].translation
+        jacobian = pin.getFrameJacobian(model, data, frame_id, WORLD_ALIGNED)
+        r = np.asarray(point) - origin
+        moment = np.array([r[1] * force[2] - r[2] * force[1], r[2] * force[0] - r[0] * force[2],
+                           r[0] * force[1] - r[1] * force[0]])  # (p − o) × f  # fmt: skip
+        return jacobian[:3].T @ force + jacobian[3:].T @ moment
+
     # -- helpers -------------------------------------------------------------
     def _select(self, axes: Sequence[int | str] | None) -> tuple[int, ...]:
         names = self.full_axis_names

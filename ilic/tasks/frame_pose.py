@@ -55,6 +55,19 @@ class FramePose(TaskSpace):
     def _full_units(self) -> tuple[str, ...]:
         return ("m", "m", "m", "rad", "rad", "rad")
 
+    def contact_force(self, q, frame_id, point, force):
+        """F = [f, Jlog₃⁻ᵀ Rᵀ μ] on the selected axes: the contact force f [N] and its moment
+        μ = (p − o) × f [N m] about the task frame's origin o, the moment in the task's
+        rotation coordinates (so that Jᵀ F are the joint torques of the contact)."""
+        model, data = self.robot.model, self.robot.data
+        update_kinematics(model, data, q, None)
+        placement = pin.updateFramePlacement(model, data, self.frame_id)
+        force = np.asarray(force, dtype=float)
+        moment = np.cross(np.asarray(point) - placement.translation, force)
+        jlog = pin.Jlog3(self.reference_rotation.T @ placement.rotation)
+        rotational = np.linalg.solve(jlog.T, placement.rotation.T @ moment)
+        return np.concatenate([force, rotational])[self._rows]
+
     def _full(self, q, v):
         model, data = self.robot.model, self.robot.data
         update_kinematics(model, data, q, v)

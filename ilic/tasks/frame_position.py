@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
 import pinocchio as pin
 
 from ilic.robot import RobotModel
@@ -28,6 +29,11 @@ class FramePosition(TaskSpace):
 
     def _full_units(self) -> tuple[str, ...]:
         return ("m", "m", "m")
+
+    def contact_force(self, q, frame_id, point, force):
+        """F = f on the selected axes: a wrist sensor at the frame reads the contact force
+        (its moment about the frame is outside a translation task)."""
+        return np.asarray(force, dtype=float)[self._rows]
 
     def _full(self, q, v):
         model, data = self.robot.model, self.robot.data
