@@ -48,3 +48,10 @@ def test_run_and_reproduce_offer_the_scenarios() -> None:
     from ilic.experiments import scenarios
 
     assert set(reproduce.SCENARIOS) == set(run.SCENARIOS) == set(scenarios.SCENARIOS)
+
+
+def test_the_commands_offer_the_engines() -> None:
+    from ilic.cli import common
+    from ilic.sim import engine
+
+    assert common.ENGINES == engine.ENGINES

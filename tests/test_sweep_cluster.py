@@ -73,6 +73,27 @@ def test_a_killed_worker_does_not_lose_a_point_and_a_rerun_skips_them_all(client
     assert again.totals == report.totals
 
 
+def test_a_sweep_over_both_engines_runs_on_the_cluster(client, tmp_path):
+    """plant.engine is a sweep axis: the TT3000 on ilic's engine and on MuJoCo, ideal and
+    realistic, on the LocalCluster's two worker processes; the two engines give the same
+    outcome on the ideal plant."""
+    sweep = make_sweep(
+        "engines", "tt3000",
+        [Axis("plant.engine", values=("ilic", "mujoco")),
+         Axis("plant.scenario", values=("ideal", "realistic"))],
+        trials=3, fixed={"trial.samples": 600},
+    )  # fmt: skip
+    path = tmp_path / "engines.parquet"
+    report = run_sweep(sweep, results=path, client=client, progress=False)
+    assert report.points == report.ran == 4 and report.failed == 0
+    rows = {(r["plant.engine"], r["plant.scenario"]): r for r in read_results(path).rows}
+    assert set(rows) == {(e, s) for e in ("ilic", "mujoco") for s in ("ideal", "realistic")}
+    ideal_ilic, ideal_mujoco = rows["ilic", "ideal"], rows["mujoco", "ideal"]
+    assert ideal_ilic["outcome"] == ideal_mujoco["outcome"]
+    workers = {r["worker"] for r in rows.values()}
+    assert all(w for w in workers)
+
+
 def test_a_scheduler_that_does_not_answer(tmp_path) -> None:
     with socket.socket() as free:
         free.bind(("127.0.0.1", 0))

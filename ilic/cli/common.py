@@ -102,6 +102,32 @@ def command_parser(subparsers: Any, name: str, doc: str) -> argparse.ArgumentPar
     )
 
 
+#: ``ilic.sim.engine.ENGINES``, written out so that building a parser imports no simulator
+#: (tests/test_cli.py checks they agree).
+ENGINES = ("ilic", "mujoco")
+
+
+def add_engine_option(parser: argparse.ArgumentParser) -> None:
+    """``--engine``: what integrates the plant (docs/mujoco_plant.md)."""
+    parser.add_argument(
+        "--engine",
+        choices=ENGINES,
+        default=None,
+        help="what integrates the plant (docs/mujoco_plant.md): 'ilic' (ilic's trial loop, the "
+        "contact a formula) or 'mujoco' (MuJoCo compiles the URDF, contact by geometry); "
+        "default: the experiment's own",
+    )
+
+
+def with_engine_option(experiment: Any, engine: str | None) -> Any:
+    """The experiment on ``--engine``'s engine (None: unchanged)."""
+    if engine is None:
+        return experiment
+    from ilic.experiments.scenarios import with_engine
+
+    return with_engine(experiment, engine)
+
+
 def add_precision_option(parser: argparse.ArgumentParser) -> None:
     """``--single-precision``: keep a history's trials to float32 (docs/histories.md)."""
     parser.add_argument(

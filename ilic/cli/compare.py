@@ -16,7 +16,14 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from ilic.cli.common import EXIT_OK, BadInput, check_outputs, command_parser, print_json
+from ilic.cli.common import (
+    EXIT_OK,
+    BadInput,
+    add_engine_option,
+    check_outputs,
+    command_parser,
+    print_json,
+)
 
 NAME = "compare"
 
@@ -45,6 +52,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="the plant every law runs on (docs/plant.md): 'realistic' or 'ideal'; default: the "
         "experiment's own plant",
     )
+    add_engine_option(parser)
     parser.add_argument(
         "--q-cutoff",
         type=float,
@@ -115,8 +123,9 @@ def run(args: argparse.Namespace) -> int:
     files = {f"--out's {name}": path for name, path in outputs(out).items()}
     check_outputs({"EXPERIMENT": experiment_path(args.experiment)}, files)
     comparison = compare(
-        experiment, laws, args.trials, scenario=args.scenario, q_cutoff_hz=args.q_cutoff
-    )
+        experiment, laws, args.trials, scenario=args.scenario, engine=args.engine,
+        q_cutoff_hz=args.q_cutoff,
+    )  # fmt: skip
     written = write_outputs(comparison, out)
     print_result(comparison, written, args.json)
     return EXIT_OK

@@ -14,11 +14,13 @@ from typing import Any
 from ilic.cli.common import (
     EXIT_OK,
     BadInput,
+    add_engine_option,
     add_precision_option,
     check_outputs,
     command_parser,
     print_json,
     print_learning_summary,
+    with_engine_option,
 )
 from ilic.cli.live_view import add_view_options, finish, live_view, on_trial
 
@@ -48,6 +50,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "model, sensed like a real one) or 'ideal' (the model itself, exact sensing: the "
         "noise-free limit)",
     )
+    add_engine_option(parser)
     add_view_options(parser)
     add_precision_option(parser)
     parser.add_argument(
@@ -71,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
 
     name = "tt3000" if args.law == "plant_inversion" else "tt3000_eq16"
     experiment = with_scenario(load_experiment(bundled_experiment(name)), args.scenario)
+    experiment = with_engine_option(experiment, args.engine)
     check_outputs({}, *experiment_outputs(experiment, args.out))
     precision = "single" if args.single_precision else "double"
     with live_view(args) as view:  # a taken port fails here, before learning

@@ -13,11 +13,13 @@ from typing import Any
 from ilic.cli.common import (
     EXIT_OK,
     BadInput,
+    add_engine_option,
     add_precision_option,
     check_outputs,
     command_parser,
     print_json,
     print_learning_summary,
+    with_engine_option,
 )
 from ilic.cli.live_view import add_view_options, finish, live_view, on_trial
 
@@ -48,6 +50,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "model, sensed like a real one) or 'ideal' (the model itself, exact sensing: the "
         "noise-free limit); default: the file's own plant",
     )
+    add_engine_option(parser)
     add_view_options(parser)
     add_precision_option(parser)
     return parser
@@ -67,6 +70,7 @@ def run(args: argparse.Namespace) -> int:
         from ilic.experiments.scenarios import with_scenario
 
         experiment = with_scenario(experiment, args.scenario)
+    experiment = with_engine_option(experiment, args.engine)
     out = Path(args.out) if args.out else Path("out") / experiment.name
     check_outputs({"EXPERIMENT": path}, *experiment_outputs(experiment, out))
     with live_view(args) as view:  # a taken port fails here, before learning

@@ -14,7 +14,15 @@ from typing import Any
 
 import numpy as np
 
-from ilic.cli.common import EXIT_OK, BadInput, check_outputs, command_parser, print_json
+from ilic.cli.common import (
+    EXIT_OK,
+    BadInput,
+    add_engine_option,
+    check_outputs,
+    command_parser,
+    print_json,
+    with_engine_option,
+)
 
 NAME = "simulate"
 
@@ -28,6 +36,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--log-out", required=True, help="the trial's log (CSV) to write")
     parser.add_argument("--trial", type=int, default=0,
                         help="trial number k (its draw of sensor noise)")  # fmt: skip
+    add_engine_option(parser)
     parser.add_argument("--json", action="store_true", help="print JSON")
     return parser
 
@@ -43,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
 
     check_outputs({"EXPERIMENT": experiment_path(args.experiment),
                    "--feedforward": args.feedforward}, {"--log-out": out})  # fmt: skip
-    experiment = load_source(args.experiment)
+    experiment = with_engine_option(load_source(args.experiment), args.engine)
     if experiment.setup.robot.urdf_path is not None:
         check_outputs({"the experiment's robot": experiment.setup.robot.urdf_path},
                       {"--log-out": out})  # fmt: skip

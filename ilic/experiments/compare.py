@@ -466,13 +466,15 @@ def compare(
     trials: int = TRIALS,
     *,
     scenario: str | None = None,
+    engine: str | None = None,
     q_cutoff_hz: float | None = None,
     progress: bool = False,
     on_law: Callable[[LawResult], None] | None = None,
 ) -> Comparison:
     """Run each of ``laws`` (:data:`LAWS`) for ``trials`` trials on ``experiment``, on the
-    plant ``scenario`` (``"ideal"``, ``"realistic"``; None: the experiment's own), and
-    measure them (module docstring). ``q_cutoff_hz`` [Hz] puts the same zero-phase Q-filter
+    plant ``scenario`` (``"ideal"``, ``"realistic"``; None: the experiment's own) integrated
+    by ``engine`` (``"ilic"``, ``"mujoco"``; None: the experiment's own), and measure them
+    (module docstring). ``q_cutoff_hz`` [Hz] puts the same zero-phase Q-filter
     (:class:`ilic.laws.q_filter.QFilter`, order 4) on every law's update (None: none). Every
     law is built before any trial runs, so a bad name or a law the experiment cannot give
     fails at once. ``on_law`` is called after each law."""
@@ -493,6 +495,10 @@ def compare(
         from ilic.experiments.scenarios import with_scenario
 
         experiment = with_scenario(experiment, scenario)
+    if engine is not None:
+        from ilic.experiments.scenarios import with_engine
+
+        experiment = with_engine(experiment, engine)
     q_filter = None if q_cutoff_hz is None else QFilter(q_cutoff_hz)
     if q_filter is not None:
         settings = experiment.setup.settings

@@ -199,7 +199,7 @@ SCHEMA: dict[str, Any] = {
         "filter_force": BOOLEAN,
     },
     "plant": {
-        "scenario": _choice("ideal", "realistic", required=True),
+        "scenario": _choice("ideal", "realistic"),
         "payload": NUMBER,
         "payload_frame": STRING,
         "mass_scale": NUMBER,
@@ -467,7 +467,7 @@ def _plant(spec: ExperimentSpec, experiment):
     from ilic.experiments.scenarios import PlantChanges, scenario, varied_scenario
 
     table = dict(spec.data["plant"])
-    name = table.pop("scenario")
+    name = table.pop("scenario", "ideal")
     changes = PlantChanges(**table) if table else None
     if "damping" in spec.data.get("environment", {}) and table.get("engine") != "mujoco":
         contact = scenario(name, experiment.setup.robot.name).contact

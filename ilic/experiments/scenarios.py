@@ -176,8 +176,54 @@ def scenario(name: str, robot: str) -> Scenario:
 
 
 def with_scenario(experiment: Experiment, name: str) -> Experiment:
-    """``experiment`` on the scenario ``name`` for its robot."""
-    return scenario(name, experiment.setup.robot.name).apply(experiment)
+    """``experiment`` on the scenario ``name`` for its robot, on the engine it ran on (its
+    experiment file's content, if it has one, says so: a history of it rebuilds on the same
+    plant)."""
+    plant = experiment.setup.plant
+    engine = "ilic" if plant is None else plant.engine
+    changed = scenario(name, experiment.setup.robot.name).apply(experiment)
+    if engine != "ilic":  # the scenario on the engine the experiment ran on
+        changed = with_engine(changed, engine)
+    return _with_spec_plant(changed, {"scenario": name}, replace_table=True)
+
+
+def with_engine(experiment: Experiment, engine: str | MujocoEngine) -> Experiment:
+    """``experiment`` with its plant on ``engine`` (``"ilic"``, ``"mujoco"`` or a
+    :class:`~ilic.sim.engine.MujocoEngine`), its differences unchanged. On MuJoCo a
+    Hunt–Crossley surface becomes MuJoCo's own linear contact, as a scenario's does
+    (:meth:`Scenario.apply`): the experiment's surface without the Hunt–Crossley law."""
+    spec = engine_spec(engine)
+    setup = experiment.setup
+    plant = setup.plant if setup.plant is not None else Plant(label="ideal")
+    environment = setup.environment
+    if isinstance(spec, MujocoEngine) and isinstance(environment, CompliantSurface) and (
+        environment.hunt_crossley
+    ):
+        environment = replace(environment, hunt_crossley=False, damping=0.0)
+    setup = replace(setup, plant=replace(plant, engine=spec), environment=environment)
+    where = "MuJoCo" if isinstance(spec, MujocoEngine) else "ilic's engine"
+    changed = replace(experiment, setup=setup, notes=f"{experiment.notes} On {where}.")
+    name = "ilic" if spec == "ilic" else "mujoco"
+    return _with_spec_plant(changed, {"engine": name}, replace_table=False)
+
+
+def _with_spec_plant(
+    experiment: Experiment, values: dict[str, Any], replace_table: bool
+) -> Experiment:
+    """The experiment with its file content's ``[plant]`` table updated (replaced, or given
+    ``values`` beside its keys; an absent table starts as the ideal scenario)."""
+    if experiment.spec is None:
+        return experiment
+    import copy
+
+    spec = copy.deepcopy(experiment.spec)
+    table = {} if replace_table else dict(spec.get("plant", {"scenario": "ideal"}))
+    engine = spec.get("plant", {}).get("engine")
+    if replace_table and engine is not None:
+        table["engine"] = engine
+    table.update(values)
+    spec["plant"] = table
+    return replace(experiment, spec=spec)
 
 
 def tt3000_realistic() -> Scenario:
@@ -329,6 +375,11 @@ class PlantChanges:
             name: getattr(self, name) for name in MUJOCO_KEYS if getattr(self, name) is not None
         }
         engine = self.engine
+        if engine == "mujoco" and self.hunt_crossley_alpha is not None:
+            raise InputError(
+                "plant.hunt_crossley_alpha sets ilic's Hunt-Crossley contact, which the MuJoCo "
+                "plant does not use (MuJoCo's contact is its own linear spring-damper)"
+            )
         if mujoco and engine != "mujoco":
             raise InputError(
                 f"plant.{next(iter(mujoco))} is an option of the MuJoCo plant: set plant.engine "

@@ -516,12 +516,13 @@ def _surface_distance(arm: MujocoArm, data: Any) -> float:
     )
 
 
-def normal_force(arm: MujocoArm, data: Any) -> tuple[float, int]:
+def normal_force(arm: MujocoArm, data: Any) -> tuple[float, float, int]:
     """The total normal force [N] of the contacts between the contact geoms and the surface,
-    and the number of contacts."""
+    their mean penetration rate ḋ [m/s] (MuJoCo's constraint velocity of the normal rows,
+    which is positive apart) and the number of contacts."""
     import mujoco
 
-    total, count = 0.0, 0
+    total, rate, count = 0.0, 0.0, 0
     wrench = np.zeros(6)
     for i in range(data.ncon):
         contact = data.contact[i]
@@ -529,8 +530,9 @@ def normal_force(arm: MujocoArm, data: Any) -> tuple[float, int]:
             continue
         mujoco.mj_contactForce(arm.model, data, i, wrench)
         total += wrench[0]
+        rate -= data.efc_vel[contact.efc_address]
         count += 1
-    return total, count
+    return total, rate / max(count, 1), count
 
 
 def _calibrate_and_probe(
@@ -540,7 +542,7 @@ def _calibrate_and_probe(
     import mujoco
 
     model = arm.model
-    samples, deepest = probe_configurations(request.task, environment, request.task_reference)
+    samples, deepest = probe_configurations(environment, request.task_reference)
     q = request.joint_reference[samples[0]]
     data = mujoco.MjData(model)
     path = _press(arm, request.robot, data, q, deepest)
@@ -554,7 +556,8 @@ def _calibrate_and_probe(
             "where the reference presses into it"
         )
     inverse_inertia = float(data.efc_diagA[rows[0]])
-    scale = (1.0 - engine.impedance) * inverse_inertia
+    # each contact (a mesh on a plane makes several) pushes with its share of the stiffness
+    scale = (1.0 - engine.impedance) * inverse_inertia / len(rows)
     model.pair_solref[:, 0] = -environment.stiffness * scale
     model.pair_solref[:, 1] = -environment.damping * scale
     fits = [_fit(arm, request, data, request.joint_reference[i], deepest) for i in samples]
@@ -605,18 +608,19 @@ def _fit(
     arm: MujocoArm, request: ArmRequest, data: Any, q_center: np.ndarray, deepest: float
 ) -> tuple[float, float, float, float, float]:
     """(k, c, m_E, offset, relative residual) at one configuration: F_n regressed on the
-    penetration, its rate and acceleration along the probe's press; the offset where the
-    penetration extrapolates to zero, in the task coordinate along the surface's normal."""
+    penetration, its rate (MuJoCo's) and its acceleration (the rate's central differences)
+    along the probe's press; the offset where the penetration extrapolates to zero, in the
+    task coordinate along the surface's normal."""
     import mujoco
 
     q, v, a, time = _press(arm, request.robot, data, q_center, deepest)
     model = arm.model
-    force, penetration, along = (np.empty(len(time)) for _ in range(3))
+    force, penetration, rate, along = (np.empty(len(time)) for _ in range(4))
     environment = request.environment
     for i in range(len(time)):
         set_state(arm, data, q[i], v[i], a[i])
         mujoco.mj_inverse(model, data)
-        force[i], count = normal_force(arm, data)
+        force[i], rate[i], count = normal_force(arm, data)
         if count == 0:
             raise MujocoError(
                 f"the contact geometry of frame {arm.contact_frame!r} leaves the surface during "
@@ -624,9 +628,7 @@ def _fit(
             )
         penetration[i] = -_surface_distance(arm, data)
         along[i] = request.task.position(q[i]) @ environment.normal  # type: ignore[union-attr]
-    step = time[1] - time[0]
-    rate = np.gradient(penetration, step)
-    acceleration = np.gradient(rate, step)
+    acceleration = np.gradient(rate, time[1] - time[0])
     inner = slice(3, -3)
     design = np.column_stack([penetration, rate, acceleration])[inner]
     coefficients, *_ = np.linalg.lstsq(design, force[inner], rcond=None)

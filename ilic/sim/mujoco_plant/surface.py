@@ -44,6 +44,8 @@ PROBE_SAMPLES = 240
 PROBE_DEPTHS = (0.1, 1.0)
 #: The probe's press lasts this long [s] (one period of a sine in the penetration).
 PROBE_PERIOD = 0.5
+#: The least depth [m] the probe presses to.
+PROBE_MIN_DEPTH = 2e-3
 
 
 @dataclass(frozen=True)
@@ -174,18 +176,16 @@ class SurfaceProbe:
 
 
 def probe_configurations(
-    task: TaskSpace, surface: CompliantSurface, reference_x: np.ndarray
+    surface: CompliantSurface, reference_x: np.ndarray
 ) -> tuple[np.ndarray, float]:
     """Samples of the reference to probe at (the deepest penetration, and the first and last
-    sample at least half as deep) and that deepest penetration [m]; MujocoError when the
-    reference never reaches the surface."""
+    sample at least half as deep) and the depth [m] the probe presses to: the reference's
+    deepest penetration, at least :data:`PROBE_MIN_DEPTH` (a reference that stays off the
+    surface is probed where it comes closest)."""
     depth = surface.offset - reference_x @ surface.normal
     deepest = float(depth.max())
     if deepest <= 0:
-        raise MujocoError(
-            "environment: the reference never reaches the surface, so there is no contact to "
-            "probe; the MuJoCo plant measures the contact where the task presses"
-        )
+        return np.array([int(np.argmax(depth))]), PROBE_MIN_DEPTH
     deep = np.flatnonzero(depth >= 0.5 * deepest)
     chosen = [int(deep[0]), int(np.argmax(depth)), int(deep[-1])]
-    return np.array(sorted(set(chosen)))[:PROBE_CONFIGURATIONS], deepest
+    return np.array(sorted(set(chosen)))[:PROBE_CONFIGURATIONS], max(deepest, PROBE_MIN_DEPTH)
