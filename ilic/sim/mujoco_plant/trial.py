@@ -27,6 +27,7 @@ from ilic.sim.recording import task_motion, trial_record
 from ilic.sim.sensing import OnlineVelocity
 from ilic.sim.setup import Setup
 from ilic.sim.trial_inputs import TrialInputs
+from ilic.tasks.joint_space import JointSpace
 
 
 def mujoco_trial(setup: Setup, inputs: TrialInputs, trial: int) -> TrialRecord:
@@ -41,49 +42,96 @@ def mujoco_trial(setup: Setup, inputs: TrialInputs, trial: int) -> TrialRecord:
     n, count, dt = setup.robot.nv, settings.samples, settings.dt
     m_k, d_k, sensing = inputs.m_k, inputs.d_k, inputs.sensing
     encoders = None if sensing is None else sensing.encoders
-    q, v = inputs.q.copy(), inputs.v.copy()
-    set_state(arm, data, q, v)
+    set_state(arm, data, inputs.q, inputs.v)
     if encoders is not None:
         online = OnlineVelocity(
-            setup.joint_samples.velocity[0], encoders.measure(q), dt, sensing.velocity_cutoff_hz
-        )
+            setup.joint_samples.velocity[0], encoders.measure(inputs.q), dt,
+            sensing.velocity_cutoff_hz,
+        )  # fmt: skip
     delay = setup.plant_model.delay
     kp, kv = setup.gains.stiffness, setup.gains.damping
     joint = setup.joint_samples
+    # u_i = K_v(q̇_d − q̇) + K_p(q_d − q) + m_k = feed_i − K_v q̇ − K_p q (eq. 7)
+    feed = joint.velocity @ kv.T + joint.position @ kp.T + m_k
     limit = settings.runaway_speed
     out = {name: np.empty((count, n)) for name in ("q", "v", "a", "u", "applied")}
-    out["saturated"] = np.zeros((count, n), dtype=bool)
     force = np.zeros((count, setup.task.dim))
-    contact = np.zeros(count, dtype=bool)
-    effort = arm.effort_limit
+    qs, vs, accelerations, commands = out["q"], out["v"], out["a"], out["u"]
     qpos, dof, actuator = _index(arm.qpos), _index(arm.dof), _index(arm.actuator)
+    contact_force = ContactForce(arm, setup)
+    disturbance = None if d_k is None else -d_k
     for i in range(count):
+        q, v = qs[i], vs[i]
+        q[:], v[:] = data.qpos[qpos], data.qvel[dof]
         if encoders is None:
-            u = kv @ (joint.velocity[i] - v) + kp @ (joint.position[i] - q) + m_k[i]
+            u = feed[i] - kv @ v - kp @ q
         else:  # the controller sees only quantised positions and its velocity estimate
             q_seen = encoders.measure(q)
             v_seen = online.update(q_seen) if i else online.estimate
-            u = kv @ (joint.velocity[i] - v_seen) + kp @ (joint.position[i] - q_seen) + m_k[i]
-        out["u"][i] = u
-        command = out["u"][i - delay if i >= delay else 0]
-        data.ctrl[actuator] = command
-        if d_k is not None:  # eq. 45: M q̈ + N + d = m + f
-            data.qfrc_applied[dof] = -d_k[i]
+            u = feed[i] - kv @ v_seen - kp @ q_seen
+        commands[i] = u
+        data.ctrl[actuator] = commands[i - delay] if i >= delay else commands[0]
+        if disturbance is not None:  # eq. 45: M q̈ + N + d = m + f
+            data.qfrc_applied[dof] = disturbance[i]
         mujoco.mj_forward(model, data)
-        out["q"][i], out["v"][i], out["a"][i] = q, v, data.qacc[dof]
+        accelerations[i] = data.qacc[dof]
         out["applied"][i] = data.actuator_force[actuator]
-        out["saturated"][i] = np.abs(command) > effort
-        if arm.surface_geom is not None and data.ncon:
-            force[i] = task_contact_force(arm, setup, data, q)
-            contact[i] = bool(np.any(force[i] != 0))
+        if data.ncon:
+            force[i] = contact_force(data, q)
         if i == count - 1:
             break
         mujoco.mj_step(model, data, nstep=arm.substeps)
-        q, v = data.qpos[qpos].copy(), data.qvel[dof].copy()
-        _check_state(setup, data, q, v, trial, i + 1, limit)
+        if not np.abs(data.qvel).max() <= limit:
+            _diverged(setup, data, trial, i + 1, limit, arm)
+    _check_warnings(setup, data, trial)
+    delayed = np.vstack([np.repeat(commands[:1], min(delay, count), axis=0),
+                         commands[: count - delay]])  # fmt: skip
+    out["saturated"] = np.abs(delayed) > arm.effort_limit
+    contact = np.any(force != 0, axis=1)
     task_out = task_motion(ArmInContact(setup), out, count)
     task_out["force"] = force
     return trial_record(setup, sensing, inputs.noise, trial, m_k, out, task_out, contact)
+
+
+class ContactForce:
+    """F (m,) at one sample: the contacts between the contact geoms and the surface, each
+    the force on the robot at its contact point (MuJoCo's ``mj_contactForce``, the contact
+    frame turned into the world's axes), in the task's coordinates: for X = q the generalised
+    force J_pᵀ f with J_p MuJoCo's Jacobian of the contact point (``mj_jac``), else
+    :meth:`ilic.tasks.TaskSpace.contact_force`."""
+
+    def __init__(self, arm: MujocoArm, setup: Setup) -> None:
+        self.arm, self.task = arm, setup.task
+        self.surface = arm.surface_geom
+        self.wrench = np.zeros(6)
+        self.jacobian = np.zeros((3, arm.model.nv))
+        self.body = int(arm.model.geom_bodyid[arm.contact_geoms[0]]) if arm.contact_geoms else 0
+        self.joint_space = isinstance(setup.task, JointSpace)
+        self.rows = arm.dof[list(setup.task.axes)] if self.joint_space else None
+        self.dim = setup.task.dim
+
+    def __call__(self, data: Any, q: np.ndarray) -> np.ndarray:
+        import mujoco
+
+        total = np.zeros(self.dim)
+        contacts = data.contact
+        pairs, frames, points = contacts.geom, contacts.frame, contacts.pos
+        for i in range(data.ncon):
+            first, second = pairs[i]
+            if self.surface != first and self.surface != second:
+                continue
+            mujoco.mj_contactForce(self.arm.model, data, i, self.wrench)
+            frame = frames[i].reshape(3, 3)  # rows: normal (geom1 → geom2), tangents
+            on_robot = frame.T @ self.wrench[:3]  # the force on geom2, world axes
+            if second == self.surface:
+                on_robot = -on_robot
+            point = points[i]
+            if self.joint_space:
+                mujoco.mj_jac(self.arm.model, data, self.jacobian, None, point, self.body)
+                total += self.jacobian[:, self.rows].T @ on_robot
+            else:
+                total += self.task.contact_force(q, self.arm.contact_frame_id, point, on_robot)
+        return total
 
 
 def _index(addresses: np.ndarray) -> slice | np.ndarray:
@@ -95,46 +143,28 @@ def _index(addresses: np.ndarray) -> slice | np.ndarray:
     return addresses
 
 
-def task_contact_force(arm: MujocoArm, setup: Setup, data: Any, q: np.ndarray) -> np.ndarray:
-    """F (m,): the contacts between the contact geoms and the surface, each the force on the
-    robot at its contact point (MuJoCo's ``mj_contactForce``, the contact frame turned into
-    the world's axes), mapped into the task's coordinates."""
-    import mujoco
-
-    total = np.zeros(setup.task.dim)
-    wrench = np.zeros(6)
-    for i in range(data.ncon):
-        contact = data.contact[i]
-        geoms = contact.geom
-        if arm.surface_geom not in geoms:
-            continue
-        mujoco.mj_contactForce(arm.model, data, i, wrench)
-        frame = contact.frame.reshape(3, 3)  # rows: normal (geom1 → geom2), tangents
-        on_second = frame.T @ wrench[:3]  # the force on geom2, world axes
-        on_robot = on_second if geoms[1] != arm.surface_geom else -on_second
-        total += setup.task.contact_force(q, arm.contact_frame_id, contact.pos, on_robot)
-    return total
-
-
-def _check_state(
-    setup: Setup, data: Any, q: np.ndarray, v: np.ndarray, trial: int, i: int, limit: float
-) -> None:
-    """DivergenceError where the state is not finite, a joint runs away or MuJoCo warned of a
-    bad acceleration (it then resets the state)."""
-    import mujoco
-
-    fastest = float(np.abs(v).max())
-    finite = np.isfinite(q.sum())
-    warned = data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
-    if fastest <= limit and finite and not warned:
-        return
-    count = setup.settings.samples
+def _diverged(setup: Setup, data: Any, trial: int, i: int, limit: float, arm: MujocoArm) -> None:
+    """Raise DivergenceError: the state is not finite or a joint runs away at sample i."""
     where = (f"trial {trial} diverged at t = {i / setup.settings.sampling_rate:.4f} s (sample "
-             f"{i} of {count})")  # fmt: skip
-    if warned or not finite or not np.isfinite(fastest):
+             f"{i} of {setup.settings.samples})")  # fmt: skip
+    v = np.array(data.qvel[arm.dof])
+    if not np.all(np.isfinite(v)) or not np.all(np.isfinite(data.qpos)):
         raise DivergenceError(f"{where}: the state is not finite (MuJoCo)")
     j = int(np.argmax(np.abs(v)))
     raise DivergenceError(
         f"{where}: {setup.robot.joint_names[j]} speed {v[j]:.4g} exceeds runaway_speed "
         f"{limit:g} (MuJoCo)"
     )
+
+
+def _check_warnings(setup: Setup, data: Any, trial: int) -> None:
+    """DivergenceError where MuJoCo met a bad acceleration during the trial (it then resets
+    the state to its reference pose, which would pass for a trial)."""
+    import mujoco
+
+    warning = data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+    if warning.number:
+        raise DivergenceError(
+            f"trial {trial} diverged: MuJoCo's acceleration was not finite at t = "
+            f"{data.time:.4f} s and it reset the state ({warning.number} times)"
+        )
