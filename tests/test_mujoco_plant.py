@@ -152,8 +152,15 @@ def test_surface_friction_is_coulombs_law_in_the_worlds_tangent_plane(tt3000_exp
         sliding = (jacobian @ record.v[i])[:2]
         assert np.linalg.norm(tangential) == pytest.approx(0.15 * record.force[i, 0], rel=1e-3)
         assert tangential @ sliding < 0
+    # sliding leaves the normal force the surface's spring: k d (MuJoCo's soft cone adds
+    # normal force to a sliding contact; its friction regularisation keeps that small)
+    in_contact = record.contact & (record.force[:, 0] > 2.0)
+    depth = surface.offset - record.x[in_contact, 0]
+    realised = setup.realised_environment
+    spring = realised.stiffness * depth - realised.mass * record.xdd[in_contact, 0]
+    assert np.abs(record.force[in_contact, 0] / spring - 1).max() < 5e-3
     # the realised surface keeps no friction on a joint-space task (its tangent mixes m, rad)
-    assert setup.realised_environment.friction == 0.0
+    assert realised.friction == 0.0
 
 
 def test_the_drives_get_the_delayed_command_clamped_at_their_limits(tt3000_experiment):

@@ -69,6 +69,13 @@ if TYPE_CHECKING:
 INERTIA_AGREEMENT = 1e-6
 #: MuJoCo's integrators by name.
 _INTEGRATOR = {"Euler": 0, "RK4": 1, "implicit": 2, "implicitfast": 3}
+#: MuJoCo's friction regularisation (docs/mujoco_plant.md, "Friction"): the ratio of the
+#: friction rows' impedance to the normal's (``impratio``), which makes sliding saturate at
+#: μ F_n within millimetres per second, and the time constant [s] of the friction rows'
+#: reference (``solreffriction``), long so that the soft cone adds little normal force to a
+#: sliding contact (2 μ v / ((1 − d) Â τ F_n) of it at sliding speed v).
+FRICTION_IMPEDANCE_RATIO = 1000.0
+FRICTION_TIME_CONSTANT = 5.0
 #: The surface geom's name, and the payload body's.
 SURFACE_GEOM = "ilic_surface"
 PAYLOAD_BODY = "ilic_payload"
@@ -187,6 +194,7 @@ def build_arm(request: ArmRequest, engine: MujocoEngine) -> MujocoArm:
     spec.option.timestep = step
     spec.option.integrator = _INTEGRATOR[engine.integrator]
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = FRICTION_IMPEDANCE_RATIO
     spec.option.gravity = np.array(robot.model.gravity.linear)
     notes: dict[str, Any] = {"bounds": {"mass": [], "inertia": []}}
     _set_inertias(spec, robot, plant, notes)
@@ -457,7 +465,7 @@ def _add_surface(
         pair.friction = np.array([mu, mu, 0.0, 0.0, 0.0])
         pair.solimp = np.array([d, d, 0.001, 0.5, 2.0])
         pair.solref = np.array([-1.0, -0.0])  # set by _calibrate_and_probe
-        pair.solreffriction = np.array([2.0 * step, 1.0])
+        pair.solreffriction = np.array([FRICTION_TIME_CONSTANT, 1.0])
 
 
 # -- checks and measurements -------------------------------------------------------------------
