@@ -23,6 +23,7 @@ from ilic.analysis.monotonic import monotonic_convergence
 from ilic.errors import DivergenceError
 from ilic.experiments import tt3000_paper
 from ilic.laws.eq16 import LearningLaw
+from ilic.laws.safeguard import Safeguard
 from ilic.learning import learn
 from ilic.sim.setup import FeedbackGains
 
@@ -30,10 +31,11 @@ from ilic.sim.setup import FeedbackGains
 def report(name: str, setup, law, trials: int) -> dict:
     profile = eq17_profile(setup, law)
     mono = monotonic_convergence(setup, law)
-    history, failure = learn(setup, law, 1, progress=False), None
+    raw = Safeguard(enabled=False)  # the law's own growth is what this shows
+    history, failure = learn(setup, law, 1, progress=False, safeguard=raw), None
     while len(history) < trials and failure is None:
         try:
-            history = learn(setup, law, 1, history=history, progress=False)
+            history = learn(setup, law, 1, history=history, progress=False, safeguard=raw)
         except DivergenceError as error:
             failure = str(error)
     sup_w1 = history.error_norms("w")[:, 0]

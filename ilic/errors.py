@@ -105,3 +105,8 @@ class SweepError(IlicError):
 class ClusterError(IlicError):
     """A Dask cluster cannot run a sweep: no scheduler answers at the address, or its workers
     cannot import ilic."""
+
+
+class SafeguardWarning(UserWarning):
+    """The learner's safeguard acted: learning grew, and it returned to the best trial's
+    feedforward at a reduced learning rate (:mod:`ilic.laws.safeguard`)."""

@@ -8,8 +8,17 @@ applied), ``ilic learn-step`` on a CSV log from a rig. It
 1. puts the log on the controller's grid (:meth:`ilic.io.logs.TrialLog.on_grid`);
 2. estimates X̂ = h(q̂) on the nominal task, Ẋ̂ and Ẍ̂ off-line, ŵ (eq. 13 or 44) and
    contact from |F̂| (:class:`ilic.laws.measurement.Measurement`);
-3. hands that measured trial to the law, m_{k+1} = law.update(trial) (eq. 16 and its
-   variants), which reads nothing else but what it was built with.
+3. identifies the surface from the log (:mod:`ilic.laws.surface_identification`: K̂_E along
+   a physical normal, the last good estimate kept where a trial's fit is ill-posed);
+4. hands that measured trial to the law, m_{k+1} = law.update(trial) (eq. 16 and its
+   variants), which reads nothing else but what it was built with;
+5. watches itself (:mod:`ilic.laws.safeguard`): where learning grows it returns to the best
+   trial's feedforward at a reduced learning rate, and says so.
+
+What the learner carries from one trial to the next (the last surface estimate, the
+safeguard's state) is a :class:`LearnerMemory`; every step leaves a review of its trial (RMS and
+sup of ŵ, the peak force, the surface, the learning rate, any safeguard action), which
+:func:`ilic.learn` keeps in the history and ``ilic learn-step`` in the learner state.
 
 :class:`LearnerState` keeps a learner between logged trials on disk (an .npz file): the
 robot, task, target impedance, reference, measurement and law, the current feedforward,
@@ -19,8 +28,9 @@ the same trial is never learned twice. A failed step never overwrites the state.
 
 from __future__ import annotations
 
+import copy
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -33,28 +43,52 @@ from ilic.io import strict_json
 from ilic.io.logs import TrialLog
 from ilic.io.npz import load_npz_with_info, save_npz_atomically
 from ilic.laws.base import UpdateLaw
-from ilic.laws.eq16 import LearningLaw, ModelBasedGain
 from ilic.laws.measurement import MeasuredTrial, Measurement
-from ilic.laws.plant_inversion import ModelInertia, PlantInversionLaw
 from ilic.laws.q_filter import QFilter
+from ilic.laws.safeguard import Safeguard, SafeguardState
+from ilic.laws.specs import LAW_KINDS, law_from_spec
+from ilic.laws.surface_identification import SurfaceEstimate, SurfaceIdentification
 from ilic.robot import RobotModel, load_robot
-from ilic.sim.setup import FeedbackGains, SampledReference, Setup
+from ilic.sim.setup import SampledReference, Setup
 from ilic.tasks.base import TaskSpace
 from ilic.tasks.factory import make_task_space
 from ilic.tasks.frame_pose import FramePose
 
-STATE_FORMAT = "ilic-learner-2"
+STATE_FORMAT = "ilic-learner-3"
 #: Learner states this version reads.
-STATE_FORMATS = ("ilic-learner-1", STATE_FORMAT)
-LAW_KINDS = ("constant", "model_based", "plant_inversion")
+STATE_FORMATS = ("ilic-learner-1", "ilic-learner-2", STATE_FORMAT)
+__all__ = ["LAW_KINDS", "Learner", "LearnerMemory", "LearnerState", "LearningStep",
+           "default_measurement", "law_from_spec"]  # fmt: skip
+
+
+@dataclass
+class LearnerMemory:
+    """What the learner carries from trial to trial: the surface estimate it last had and the
+    safeguard's state (:class:`ilic.laws.safeguard.SafeguardState`)."""
+
+    surface: SurfaceEstimate | None = None
+    safeguard: SafeguardState = field(default_factory=SafeguardState)
+
+    @property
+    def trials(self) -> int:
+        """How many trials it has learned from."""
+        return len(self.safeguard.rms)
 
 
 @dataclass(frozen=True)
 class LearningStep:
-    """One learning step: the measured trial k the law saw, and m_{k+1}."""
+    """One learning step: the measured trial k the law saw (with the surface identified from
+    it), m_{k+1}, and the trial's review (RMS and sup ŵ per axis, the peak force, the surface,
+    the learning rate of the update, what the safeguard did, if anything)."""
 
     measured: MeasuredTrial
     feedforward: np.ndarray  # m_{k+1} (N, n)
+    review: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def action(self) -> dict[str, Any] | None:
+        """What the safeguard did after this trial (None: nothing)."""
+        return self.review.get("safeguard")
 
 
 @dataclass(frozen=True)
@@ -62,7 +96,7 @@ class Learner:
     """From a log to the next feedforward (module docstring): the learner's nominal task
     X = h(q), target impedance (eq. 9), reference X_d, Ẋ_d, Ẍ_d on the controller's grid
     ``time``, the impedance error's form (eq. 13 or 44, with F_d), the measurement and the
-    law."""
+    law, how it identifies the surface and how it watches itself."""
 
     task: TaskSpace
     impedance: TargetImpedance
@@ -72,6 +106,8 @@ class Learner:
     measurement: Measurement
     error_form: ErrorForm = "eq13"
     desired_force: np.ndarray | None = None
+    identification: SurfaceIdentification = field(default_factory=SurfaceIdentification)
+    safeguard: Safeguard = field(default_factory=Safeguard)
 
     def __post_init__(self) -> None:
         time = check.finite_array(self.time, "time")
@@ -89,13 +125,24 @@ class Learner:
         q_filter = getattr(self.law, "q_filter", None)
         if isinstance(q_filter, QFilter):  # refused before a trial runs, not after it
             q_filter.check_grid(self.task.robot.nv, time.size, 1.0 / float(time[1] - time[0]))
+        check.instance(self.identification, SurfaceIdentification, "identification",
+                       "an ilic SurfaceIdentification")  # fmt: skip
+        self.identification.check_task(self.task)
+        check.instance(self.safeguard, Safeguard, "safeguard", "an ilic Safeguard")
 
     @classmethod
     def for_setup(
-        cls, setup: Setup, law: UpdateLaw, measurement: Measurement | None = None
+        cls,
+        setup: Setup,
+        law: UpdateLaw,
+        measurement: Measurement | None = None,
+        identification: SurfaceIdentification | None = None,
+        safeguard: Safeguard | None = None,
     ) -> Learner:
         """The learner of a setup's nominal task, target, reference and error form;
-        ``measurement`` defaults to :func:`default_measurement`."""
+        ``measurement`` defaults to :func:`default_measurement`, ``identification`` to an
+        estimate along a normal found from the force, ``safeguard`` to the defaults of
+        :mod:`ilic.laws.safeguard`."""
         return cls(
             setup.task,
             setup.impedance,
@@ -106,19 +153,30 @@ class Learner:
             else measurement,
             setup.error_form,
             setup.desired_force,
+            SurfaceIdentification() if identification is None else identification,
+            Safeguard() if safeguard is None else safeguard,
         )  # fmt: skip
 
     @property
     def sampling_rate(self) -> float:
         return 1.0 / float(self.time[1] - self.time[0])
 
-    def measure(self, log: TrialLog, *, resample: bool = False) -> MeasuredTrial:
-        """The measured trial of a log: on the grid, X̂, Ẋ̂, Ẍ̂, F̂, ŵ and contact."""
+    def measure(
+        self, log: TrialLog, *, resample: bool = False, previous: SurfaceEstimate | None = None
+    ) -> MeasuredTrial:
+        """The measured trial of a log: on the grid, X̂, Ẋ̂, Ẍ̂, F̂, ŵ, contact, and the
+        surface identified from it (``previous``: the estimate the learner had before)."""
         on_grid = log.on_grid(self.time, resample=resample)
-        return self.measurement.estimate(
+        measured = self.measurement.estimate(
             on_grid, self.task, self.impedance, self.reference,
             error_form=self.error_form, desired_force=self.desired_force,
         )  # fmt: skip
+        if previous is None:
+            previous = self.identification.prior(self.task)
+        surface = self.identification.identify(
+            self.task, measured.x, measured.xd, measured.force, measured.contact, previous
+        )
+        return replace(measured, surface=surface)
 
     def update(self, measured: MeasuredTrial) -> np.ndarray:
         """m_{k+1} = law.update(measured), checked to be (N, n) and finite."""
@@ -137,50 +195,61 @@ class Learner:
             )
         return following
 
-    def step(self, log: TrialLog, *, resample: bool = False) -> LearningStep:
-        """Measure a log and update: (the measured trial, m_{k+1})."""
-        measured = self.measure(log, resample=resample)
-        return LearningStep(measured, self.update(measured))
+    def step(
+        self, log: TrialLog, memory: LearnerMemory | None = None, *, resample: bool = False
+    ) -> LearningStep:
+        """Measure a log, identify the surface, update, and let the safeguard decide
+        m_{k+1} (module docstring); ``memory`` (updated in place; None: a first trial) is what
+        the learner carried from the earlier trials."""
+        memory = LearnerMemory() if memory is None else memory
+        measured = self.measure(log, resample=resample, previous=memory.surface)
+        return self.decide(measured, memory)
+
+    def decide(self, measured: MeasuredTrial, memory: LearnerMemory) -> LearningStep:
+        """m_{k+1} from a measured trial: the law's update, then the safeguard's decision;
+        ``memory`` is updated in place."""
+        proposed = self.update(measured)
+        w = measured.w
+        rms = np.sqrt((w**2).mean(axis=0))
+        peak = self.peak_force(measured.force)
+        trial = memory.trials
+        rate = memory.safeguard.rate
+        following, action = self.safeguard.step(memory.safeguard, rms, peak, measured.m, proposed)
+        memory.surface = measured.surface
+        review = {
+            "trial": trial,
+            "rms_w": rms.tolist(),
+            "sup_w": np.abs(w).max(axis=0).tolist(),
+            "peak_force": peak,
+            "contact_samples": int(measured.contact.sum()),
+            "surface": None if measured.surface is None else measured.surface.to_dict(),
+            "rate": rate if action is None else action["rate"],
+            "safeguard": action,
+        }
+        return LearningStep(measured, following, review)
+
+    def peak_force(self, force: np.ndarray) -> float:
+        """The peak |F̂| [N] over the trial, on the task's translational axes (all axes where
+        it has none): the force a sensor's overload limit sees."""
+        axes = [j for j, unit in enumerate(self.task.units) if unit == "m"] or list(
+            range(self.task.dim)
+        )
+        return float(np.linalg.norm(np.asarray(force)[:, axes], axis=1).max(initial=0.0))
 
     def describe(self) -> dict[str, Any]:
         """JSON-serialisable description for a history's metadata."""
-        return {"measurement": self.measurement.describe(), "error_form": self.error_form}
+        return {
+            "measurement": self.measurement.describe(),
+            "error_form": self.error_form,
+            "identification": self.identification.describe(),
+            "safeguard": self.safeguard.describe(),
+        }
 
 
 def default_measurement(sampling_rate: float) -> Measurement:
     """The FFT filter at the Nyquist frequency ``sampling_rate / 2`` for every axis, contact
     where F̂ ≠ 0: what :func:`ilic.learn` uses when it is given no measurement."""
     return Measurement(check.positive(sampling_rate, "sampling_rate", "Hz") / 2)
-
-
-def law_from_spec(
-    spec: dict[str, Any], robot: RobotModel, task: TaskSpace, impedance: TargetImpedance
-) -> UpdateLaw:
-    """The law a learner state describes: ``{"kind": "constant", "L": [[...]]}``,
-    ``{"kind": "model_based", "gamma": γ}`` or ``{"kind": "plant_inversion", "rate": γ,
-    "Kp": [[...]], "Kv": [[...]]}`` (the rig's PD gains), optionally with ``"q_cutoff_hz"``
-    and ``"q_order"`` (a Q-filter) and ``"delay_samples"`` (the lead)."""
-    kind = spec.get("kind")
-    if kind not in LAW_KINDS:
-        raise InputError(f"unknown learning-law kind {kind!r}; kinds: {', '.join(LAW_KINDS)}")
-    q_filter = None
-    if spec.get("q_cutoff_hz"):
-        cutoff = spec["q_cutoff_hz"]
-        q_filter = QFilter(
-            tuple(cutoff) if isinstance(cutoff, list) else cutoff,
-            order=int(spec.get("q_order", 4)),
-        )
-    delay = int(spec.get("delay_samples", 0))
-    if kind == "constant":
-        return LearningLaw(np.asarray(spec["L"], dtype=float), q_filter, delay)
-    if kind == "model_based":
-        gain = ModelBasedGain(task, impedance, None, float(spec["gamma"]))
-        return LearningLaw(gain, q_filter, delay)
-    gains = FeedbackGains(np.asarray(spec["Kp"]), np.asarray(spec["Kv"]))
-    return PlantInversionLaw(
-        impedance, gains, task, ModelInertia(robot.model), float(spec["rate"]), "estimate",
-        q_filter, delay,
-    )  # fmt: skip
 
 
 class LearnerState:
@@ -194,24 +263,35 @@ class LearnerState:
         feedforward: np.ndarray | None = None,
         norms: dict[str, list] | None = None,
         logs: list[dict[str, Any]] | None = None,
+        memory: LearnerMemory | None = None,
     ) -> None:
         self.robot, self.learner, self.law_spec = robot, learner, law_spec
         count, n = len(learner.time), robot.nv
         self.feedforward = np.zeros((count, n)) if feedforward is None else feedforward
         self.norms = norms or {"sup_w": [], "rms_w": [], "sup_reference_error": []}
-        for key in ("contact_samples", "applied_feedforward_error"):
-            self.norms.setdefault(key, [None] * len(self.norms["sup_w"]))
-        self.logs = logs if logs is not None else [None] * len(self.norms["sup_w"])
+        trials = len(self.norms["sup_w"])
+        for key in ("contact_samples", "applied_feedforward_error", "peak_force", "surface",
+                    "rate", "safeguard"):  # fmt: skip
+            self.norms.setdefault(key, [None] * trials)
+        self.logs = logs if logs is not None else [None] * trials
+        self.memory = LearnerMemory() if memory is None else memory
 
     # -- construction ---------------------------------------------------------------
     @classmethod
     def from_setup(
-        cls, setup: Setup, law_spec: dict[str, Any], measurement: Measurement
+        cls,
+        setup: Setup,
+        law_spec: dict[str, Any],
+        measurement: Measurement,
+        identification: SurfaceIdentification | None = None,
+        safeguard: Safeguard | None = None,
     ) -> LearnerState:
         """A new state for a setup's nominal robot, task, target and reference; the law by
-        ``law_spec`` (:func:`law_from_spec`)."""
+        ``law_spec`` (:func:`ilic.laws.specs.law_from_spec`), the measurement, how it
+        identifies the surface and how it watches itself."""
         law = law_from_spec(law_spec, setup.robot, setup.task, setup.impedance)
-        return cls(setup.robot, Learner.for_setup(setup, law, measurement), dict(law_spec))
+        learner = Learner.for_setup(setup, law, measurement, identification, safeguard)
+        return cls(setup.robot, learner, dict(law_spec))
 
     @property
     def task(self) -> TaskSpace:
@@ -255,9 +335,10 @@ class LearnerState:
             )
         digest = log.digest()
         self._check_range(log)
+        memory = copy.deepcopy(self.memory)  # the state changes only if the step succeeds
         try:
             with np.errstate(over="raise", invalid="raise"):
-                step = self.learner.step(log, resample=resample)
+                step = self.learner.step(log, memory, resample=resample)
         except (FloatingPointError, DivergenceError) as e:
             raise LogError(
                 f"the update overflows ({e}): the log's values are out of range (largest |q| "
@@ -280,8 +361,12 @@ class LearnerState:
         self.norms["applied_feedforward_error"].append(
             float(np.abs(measured.m - self.feedforward).max())
         )
+        review = step.review
+        for key in ("peak_force", "surface", "rate", "safeguard"):
+            self.norms[key].append(review[key])
         self.logs.append({"sha256": digest, "source": source})
         self.feedforward = step.feedforward
+        self.memory = memory
         return step
 
     def _check_range(self, log: TrialLog) -> None:
@@ -321,6 +406,12 @@ class LearnerState:
             "reference_rotation": _rotation_of(task),
             "law": self.law_spec,
             "measurement": learner.measurement.describe(),
+            "identification": learner.identification.describe(),
+            "safeguard": learner.safeguard.describe(),
+            "memory": {
+                "surface": None if self.memory.surface is None else self.memory.surface.to_dict(),
+                "safeguard": self.memory.safeguard.to_dict(),
+            },
             "error_form": learner.error_form,
             "norms": self.norms,
             "logs": self.logs,
@@ -336,6 +427,7 @@ class LearnerState:
         }
         if learner.desired_force is not None:
             arrays["desired_force"] = learner.desired_force
+        arrays.update(self.memory.safeguard.arrays())
         return save_npz_atomically(path, arrays)
 
     @classmethod
@@ -368,12 +460,27 @@ class LearnerState:
                 info["derivative_cutoff_hz"], "fft", spec.get("contact_threshold", 0.0)
             )
         reference = SampledReference(arrays["x_ref"], arrays["xd_ref"], arrays["xdd_ref"])
-        law = law_from_spec(spec, robot, task, impedance)
+        try:
+            law = law_from_spec(spec, robot, task, impedance)
+            identification = SurfaceIdentification.from_description(info.get("identification"))
+            safeguard = Safeguard.from_description(info.get("safeguard"))
+        except InputError as e:
+            raise HistoryError(f"{path}: its law or learner settings do not build: {e}") from e
         learner = Learner(
             task, impedance, reference, arrays["time"], law, measurement,
-            info.get("error_form", "eq13"), arrays.get("desired_force"),
+            info.get("error_form", "eq13"), arrays.get("desired_force"), identification,
+            safeguard,
         )  # fmt: skip
-        return cls(robot, learner, spec, arrays["feedforward"], info["norms"], info.get("logs"))
+        kept = info.get("memory") or {}
+        surface = kept.get("surface")
+        memory = LearnerMemory(
+            None if surface is None else SurfaceEstimate.from_dict(surface),
+            SafeguardState.from_dict(kept.get("safeguard"), arrays),
+        )
+        if not kept:  # an older state: the safeguard learns the trials' figures from its norms
+            memory.safeguard.rms = [list(r) for r in info["norms"]["rms_w"]]
+        return cls(robot, learner, spec, arrays["feedforward"], info["norms"], info.get("logs"),
+                   memory)  # fmt: skip
 
     def check_matches(self, robot_name: str | None = None, task: str | None = None) -> None:
         """Raise if the state belongs to another robot or task."""
@@ -395,7 +502,7 @@ def _check_state(path: str | os.PathLike, arrays: dict[str, np.ndarray], info: d
     kinds = {"robot": str, "urdf": str | None, "locked_joints": dict, "joint_names": list,
              "task": str, "axes": list, "impedance": dict, "law": dict,
              "norms": dict}  # fmt: skip
-    if info.get("format") == STATE_FORMAT:
+    if info.get("format") != "ilic-learner-1":
         kinds["measurement"] = dict
     else:  # ilic-learner-1
         kinds["derivative_cutoff_hz"] = float | int

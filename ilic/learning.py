@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import sys
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -19,13 +20,15 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ilic import _validation as check
-from ilic.errors import HistoryError, IlicError, InputError, Interrupted
+from ilic.errors import HistoryError, IlicError, InputError, Interrupted, SafeguardWarning
 from ilic.interruption import stopping_on_signals
 from ilic.io.history import Checkpoints, History, Precision, check_save_target
 from ilic.io.logs import TrialLog
 from ilic.laws.base import UpdateLaw, warn_on_mismatch
 from ilic.laws.measurement import Measurement
-from ilic.learner import Learner
+from ilic.laws.safeguard import Safeguard
+from ilic.laws.surface_identification import SurfaceIdentification
+from ilic.learner import Learner, LearnerMemory
 from ilic.sim.batch import run_each
 from ilic.sim.record import TrialRecord
 from ilic.sim.setup import Setup
@@ -161,13 +164,20 @@ def learn(
     measurement: Measurement | None = None,
     on_trial: Callable[[History], None] | None = None,
     precision: Precision = "double",
+    identification: SurfaceIdentification | None = None,
+    safeguard: Safeguard | None = None,
 ) -> History:
     """Run ``trials`` trials, updating m by eq. 16 after each; m_0 = ``feedforward`` (default 0).
 
     After each trial the learner sees only its log (:class:`ilic.learner.Learner`: q after
     the encoders, F after the sensor, the m_k applied), estimated by ``measurement``
-    (default :func:`ilic.learner.default_measurement`); the history keeps the true state and,
-    as ``w_measured``, the ŵ the learner computed.
+    (default :func:`ilic.learner.default_measurement`), the surface identified from it by
+    ``identification`` and its own progress watched by ``safeguard`` (defaults:
+    :mod:`ilic.laws.surface_identification`, :mod:`ilic.laws.safeguard`); the history keeps the
+    true state, as ``w_measured`` the ŵ the learner computed, and in
+    ``metadata["learning"]`` each trial's review (RMS and sup ŵ, the peak force, the surface
+    identified, the learning rate, what the safeguard did: a :class:`SafeguardWarning` says
+    so when it acts).
 
     With ``path`` (a history directory; see :class:`ilic.io.history.History`) each finished
     trial is saved as the run goes (:class:`ilic.io.history.Checkpoints`), ``precision``
@@ -192,14 +202,18 @@ def learn(
         check_save_target(path)
     runner = trial_runner or (lambda s, m, k: run_trial(s, m, trial=k))
     warn_on_mismatch(setup, law)
-    learner = Learner.for_setup(setup, law, measurement)
+    learner = Learner.for_setup(setup, law, measurement, identification, safeguard)
     if history is None:
         history = new_history(setup, law, _ideal(setup) if path is not None else None)
     else:
         _check_continues(history, setup)
     history.metadata.setdefault("learner", learner.describe())
-    if len(history):
-        m_k = learner.step(TrialLog.from_record(history.trials[-1])).feedforward
+    reviews = history.metadata.setdefault("learning", [])
+    memory = LearnerMemory()
+    if len(history):  # replay the learner over the trials so far: the same memory, m_k
+        for record in history.trials:
+            m_k = learner.step(TrialLog.from_record(record), memory).feedforward
+        del reviews[len(history) :]
     elif feedforward is None:
         m_k = np.zeros((setup.settings.samples, setup.robot.nv))
     else:
@@ -217,13 +231,17 @@ def learn(
                 except IlicError as e:
                     history.failure = f"trial {k}: {e}"
                     raise
-                measured = learner.measure(TrialLog.from_record(record))
+                log = TrialLog.from_record(record)
+                measured = learner.measure(log, previous=memory.surface)
                 history.append(replace(record, w_measured=measured.w))
+                step = learner.decide(measured, memory)
+                reviews.append(step.review)
+                _warn_on_action(step.action)
                 if checkpoints is not None:
                     checkpoints.after_trial([history])
                 if on_trial is not None:
                     on_trial(history)
-                m_k = learner.update(measured)
+                m_k = step.feedforward
                 if bar is not None:
                     bar.set_postfix_str(_postfix(record), refresh=False)
                     bar.update(1)
@@ -238,6 +256,17 @@ def learn(
         where = f"saved in {path}" if path is not None else "kept in memory (no path to save to)"
         raise _stopped(stop, f"{len(history)} finished trials {where}")
     return history
+
+
+def _warn_on_action(action: dict[str, Any] | None, where: str = "") -> None:
+    """One line when the safeguard acted (:class:`ilic.errors.SafeguardWarning`)."""
+    if action is not None:
+        warnings.warn(
+            f"{where}after trial {action['trial']} learning grew ({action['reason']}): "
+            f"{action['action']}",
+            SafeguardWarning,
+            stacklevel=3,
+        )
 
 
 def _postfix(record: TrialRecord) -> str:
@@ -263,6 +292,8 @@ def learn_many(
     progress: bool = False,
     measurement: Measurement | None = None,
     precision: Precision = "double",
+    identification: SurfaceIdentification | None = None,
+    safeguard: Safeguard | None = None,
 ) -> list[History]:
     """:func:`ilic.learn` for every (setup, law) pair, the trials of all setups run together.
 
@@ -273,7 +304,7 @@ def learn_many(
     computed once for the setups that share their target, environment and reference), so an
     interrupted sweep (SIGINT, SIGTERM, SIGHUP: :class:`ilic.errors.Interrupted`) keeps every
     finished trial. Each setup learns from its trials' logs as :func:`ilic.learn` does, with
-    ``measurement``.
+    ``measurement``, ``identification`` and ``safeguard``.
     """
     if isinstance(setups, Setup) or not isinstance(setups, Sequence):
         raise InputError(f"setups must be a list of ilic.Setup, got {type(setups).__name__}")
@@ -299,7 +330,11 @@ def learn_many(
         checkpoints = Checkpoints(paths, precision=precision)
     for b, (setup, law) in enumerate(zip(setups, laws, strict=True)):
         warn_on_mismatch(setup, law, f"setups[{b}]: ")
-    learners = [Learner.for_setup(s, law, measurement) for s, law in zip(setups, laws, strict=True)]
+    learners = [
+        Learner.for_setup(s, law, measurement, identification, safeguard)
+        for s, law in zip(setups, laws, strict=True)
+    ]
+    memories = [LearnerMemory() for _ in setups]
     ideals: dict[str, Any] = {}  # X_e depends on the target, environment and reference only
     if directory is not None:
         for setup in setups:
@@ -312,6 +347,7 @@ def learn_many(
     ]
     for history, learner in zip(histories, learners, strict=True):
         history.metadata["learner"] = learner.describe()
+        history.metadata["learning"] = []
     feedforwards: list[np.ndarray | None] = [None] * len(setups)
     stop: KeyboardInterrupt | None = None
     with stopping_on_signals():
@@ -334,9 +370,13 @@ def learn_many(
                         continue
                     record = outcome
                     try:
-                        measured = learners[b].measure(TrialLog.from_record(record))
+                        log = TrialLog.from_record(record)
+                        measured = learners[b].measure(log, previous=memories[b].surface)
                         record = replace(record, w_measured=measured.w)
-                        feedforwards[b] = learners[b].update(measured)
+                        step = learners[b].decide(measured, memories[b])
+                        feedforwards[b] = step.feedforward
+                        histories[b].metadata["learning"].append(step.review)
+                        _warn_on_action(step.action, f"setups[{b}]: ")
                     except IlicError as error:
                         histories[b].failure = f"trial {k}: the learning update failed: {error}"
                     histories[b].append(record)

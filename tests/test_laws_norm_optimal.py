@@ -250,25 +250,21 @@ def sliding_contact(friction: float = 0.2, stiffness: float = 1e4, samples: int 
     return x, xd, force, np.ones(samples, bool)
 
 
-def test_surface_stiffness_and_friction_are_identified_from_a_sliding_contact():
-    """The normal from the contact positions' spread, not the friction-tilted force: k of the
-    plane to 1 % (measured 0.3 %) and n to 1.5°; μ to 15 % (measured 9 %: the depth changes
-    with the sliding here, which tilts n by 1.1°, and μ̂ moves by tan of the tilt); the
-    force's own direction gives a far softer plane."""
-    from ilic.laws.norm_optimal import estimate_contact_friction, estimate_surface_stiffness
-    from ilic.laws.plant_inversion import estimate_contact_stiffness
+def test_the_friction_a_sliding_contact_drags_along_is_identified(panda):
+    """On the surface the learner identified (ilic.laws.surface_identification), μ of the
+    Coulomb friction to 15 % and the sliding directions of unit length."""
+    from ilic.laws.norm_optimal import estimate_contact_friction
+    from ilic.laws.surface_identification import SurfaceIdentification
+    from ilic.tasks import FramePosition
 
     x, xd, force, contact = sliding_contact()
-    stiffness = estimate_surface_stiffness(x, force, contact)
-    values, vectors = np.linalg.eigh(stiffness)
-    assert abs(values[-1] / 1e4 - 1) < 1e-2
-    assert np.degrees(np.arccos(abs(vectors[2, -1]))) < 1.5
-    friction, directions, normal = estimate_contact_friction(xd, force, contact, stiffness)
+    task = FramePosition(panda, "panda_hand")
+    surface = SurfaceIdentification().identify(task, x, xd, force, contact)
+    assert abs(surface.stiffness / 1e4 - 1) < 1e-2
+    friction, directions, normal = estimate_contact_friction(xd, force, contact, surface.matrix())
     assert abs(friction / 0.2 - 1) < 0.15
     assert np.degrees(np.arccos(normal[2])) < 1.5
-    assert np.allclose(np.linalg.norm(directions, axis=1), 1.0)
-    tilted = np.linalg.eigvalsh(estimate_contact_stiffness(x, force, contact))[-1]
-    assert tilted < 0.5e4
+    assert np.allclose(np.linalg.norm(directions[np.any(directions != 0, axis=1)], axis=1), 1.0)
 
 
 def test_no_friction_is_found_without_sliding_or_tangential_force():

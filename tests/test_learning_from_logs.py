@@ -93,7 +93,7 @@ def test_in_simulator_learning_equals_learn_step_on_csv_logs(kind, tmp_path, cap
     history = learn(setup, law, TRIALS + 1, progress=False, measurement=measurement)
     state = tmp_path / "learner.npz"
     init = ["learn-init", *TARGET, *options, "--cutoff", "40,2,2", "--contact-threshold", "2",
-            "--filter-force",
+            "--filter-force", "--end-window", "3",
             "--out", str(state)]  # fmt: skip
     assert main(init) == 0
     joints, axes = setup.robot.joint_names, setup.task.axis_names

@@ -14,11 +14,7 @@ from ilic.errors import InputError
 from ilic.experiments import tt3000_paper
 from ilic.experiments.cartesian import panda_table
 from ilic.impedance import TargetImpedance
-from ilic.laws.plant_inversion import (
-    PlantInversionLaw,
-    admittance_correction,
-    estimate_contact_stiffness,
-)
+from ilic.laws.plant_inversion import PlantInversionLaw, admittance_correction
 from ilic.learning import learn
 
 
@@ -56,37 +52,6 @@ def test_admittance_correction_matches_an_ode_solver() -> None:
     residual = edd @ impedance.inertia.T + ed @ impedance.damping.T
     residual += np.einsum("inm,im->in", k_all, e)
     np.testing.assert_allclose(residual, w, atol=1e-10)
-
-
-def test_contact_stiffness_identified_from_a_plane() -> None:
-    """F = n k (d − n·X) on the contact samples gives K̂_E = k n nᵀ."""
-    rng = np.random.default_rng(1)
-    normal = np.array([0.0, 0.6, 0.8])
-    x = rng.uniform(-0.1, 0.1, (400, 3))
-    depth = 0.02 - x @ normal
-    contact = depth > 0
-    force = np.where(contact[:, None], 5000.0 * depth[:, None] * normal, 0.0)
-    np.testing.assert_allclose(
-        estimate_contact_stiffness(x, force, contact), 5000.0 * np.outer(normal, normal), atol=1e-8
-    )
-    few = np.zeros(400, dtype=bool)
-    few[np.flatnonzero(contact)[:2]] = True
-    assert not estimate_contact_stiffness(x, force, few).any()  # nothing to identify
-
-
-def test_contact_stiffness_from_noisy_force_along_a_reference(free_tt3000) -> None:
-    """Along a reference the joints move together (a full regression of F on X is then
-    ill-conditioned); with 0.5 N force noise the normal's stiffness is still found to 1 %."""
-    q = free_tt3000.joint_samples.position
-    plane = -0.02
-    contact = q[:, 0] < plane
-    assert contact.sum() > 100
-    force = np.zeros_like(q)
-    force[contact, 0] = 3000.0 * (plane - q[contact, 0])
-    noisy = force + np.random.default_rng(0).normal(0.0, 0.5, force.shape) * [1.0, 0.0, 0.0]
-    k = estimate_contact_stiffness(q, noisy, contact)
-    assert k[0, 0] == pytest.approx(3000.0, rel=0.01)
-    assert np.abs(k[1:]).max() < 1e-6 * k[0, 0] and np.abs(k[:, 1:]).max() < 1e-6 * k[0, 0]
 
 
 @pytest.fixture(scope="module")
@@ -142,8 +107,10 @@ def test_cartesian_redundant_arm_in_contact() -> None:
     assert np.all(seen[1:] / seen[:-1] < 0.8)  # measured 0.63–0.68 at worst
     sup_w = history.error_norms("w")
     assert np.all(sup_w[-1] < 0.3 * sup_w[0])  # measured 0.24, 0.23, 0.18
-    k = law.stiffness_for(history[-1].x, history[-1].force, history[-1].contact)
-    assert k[2, 2] == pytest.approx(setup.environment.stiffness, rel=1e-6)
+    surface = history.metadata["learning"][-1]["surface"]
+    assert surface["source"] == "identified"
+    assert surface["stiffness"] == pytest.approx(setup.environment.stiffness, rel=1e-3)
+    assert np.allclose(surface["normal"], [0.0, 0.0, 1.0], atol=1e-3)
 
 
 def test_bad_input(free_tt3000) -> None:
@@ -174,22 +141,21 @@ def test_permuted_joint_space_uses_the_jacobian(free_tt3000) -> None:
     w = rng.normal(0.0, 1.0, (count, 3))
     none = np.zeros(count, dtype=bool)
     zeros = np.zeros((count, 3))
-    plain = law.step(q, q, zeros, none, w, zeros, 244.0)
+    no_surface = np.zeros((3, 3))
+    plain = law.step(q, none, no_surface, w, zeros, 244.0)
     order = [1, 0, 2]
     permuted = PlantInversionLaw(
         TargetImpedance(*(np.diag(np.diag(getattr(free_tt3000.impedance, f))[order])
                           for f in ("inertia", "damping", "stiffness"))),
         free_tt3000.gains, JointSpace(free_tt3000.robot, order), law.inertia,
     )  # fmt: skip
-    again = permuted.step(q, q[:, order], zeros, none, w[:, order], zeros, 244.0)
+    again = permuted.step(q, none, no_surface, w[:, order], zeros, 244.0)
     np.testing.assert_allclose(again, plain, atol=1e-9)
 
 
 def test_bad_contact_stiffness_and_estimate_input(free_tt3000) -> None:
     with pytest.raises(InputError, match="symmetric positive semi-definite"):
         PlantInversionLaw.for_setup(free_tt3000, contact_stiffness=-np.eye(3))
-    with pytest.raises(InputError, match=r"needs position and force of shape \(N, m\)"):
-        estimate_contact_stiffness(np.zeros(5), np.zeros(5), np.zeros(5, dtype=bool))
 
 
 def test_a_law_built_for_other_gains_warns() -> None:

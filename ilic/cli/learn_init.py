@@ -1,9 +1,14 @@
 """Create a learner state for logged trials (see learn-step).
 
-Usage: ``ilic learn-init ... --out LEARNER.npz``. The state holds the robot, task, target
-impedance, reference and law, and how the learner reads a log: the off-line derivatives
-(``--differentiation``, ``--cutoff`` per task axis), the force above which a sample is
-contact (``--contact-threshold``) and the control delay the law leads by (``--delay``).
+Usage: ``ilic learn-init --from EXPERIMENT --out LEARNER.npz`` (or the setup's options
+instead of ``--from``). The state holds the robot, task, target impedance, reference and law,
+and how the learner reads a log: the off-line derivatives (``--differentiation``, ``--cutoff``
+per task axis, ``--end-window``), the force above which a sample is contact
+(``--contact-threshold``), the control delay the law leads by (``--delay``), how it identifies
+the surface (``--contact-stiffness``, ``--contact-normal``; ``--environment`` is the prior) and
+how it watches itself (``--no-safeguard``). With ``--from`` every one of these is the
+experiment's, exactly as ``ilic run`` uses it; an option given beside ``--from`` overrides the
+file's value and says so.
 """
 
 from __future__ import annotations
@@ -29,6 +34,11 @@ from ilic.cli.common import (
 from ilic.errors import InputError
 
 NAME = "learn-init"
+#: Laws chosen by name with ``--law`` (the others by their own options).
+NAMED_LAWS = ("norm_optimal", "tracking", "pd")
+#: Without ``--from``: the measurement's defaults.
+DEFAULT_CUTOFF = "5"
+DEFAULT_CONTACT_THRESHOLD = 1.0
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -36,23 +46,46 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser = command_parser(subparsers, NAME, __doc__)
     add_gain_options(parser)
     parser.add_argument("--L", help="constant learning gain L (n×m)")
-    parser.add_argument("--gamma", type=float, help="model-based L(q) = γ R J⁺ (M_m + M_E)⁻¹")
+    parser.add_argument("--gamma", type=float, help="model-based L(q) = γ R J⁺ (M_m + M_E)⁻¹ "
+                        "(with --law tracking: the share of K_p, K_v it learns with)")  # fmt: skip
     parser.add_argument("--inversion", type=float, metavar="GAMMA",
                         help="plant-inversion law at rate γ (ilic.laws.plant_inversion); needs the "
                              "rig's --Kp and --Kv")  # fmt: skip
-    parser.add_argument("--contact-threshold", type=float, default=1.0,
-                        help="|F| above it is contact [N] (used by --inversion)")  # fmt: skip
-    parser.add_argument("--filter-force", action="store_true",
+    parser.add_argument("--law", choices=NAMED_LAWS, default=None,
+                        help="norm-optimal ILC, trajectory-tracking ILC or the PD loop alone, on "
+                        "the setup's gains (--Kp, --Kv or --from)")  # fmt: skip
+    parser.add_argument("--contact-threshold", type=float, default=None,
+                        help="|F| above it is contact [N] (default: the file's; else "
+                        f"{DEFAULT_CONTACT_THRESHOLD:g})")  # fmt: skip
+    parser.add_argument("--filter-force", action=argparse.BooleanOptionalAction, default=None,
                         help="low-pass the logged force like the positions (with fft): the "
-                        "sensor's broadband noise stays out of ŵ")  # fmt: skip
-    parser.add_argument("--differentiation", choices=["fft", "central"], default="fft",
-                        help="off-line Ẋ, Ẍ: the FFT filter or central differences")  # fmt: skip
-    parser.add_argument("--cutoff", default="5",
-                        help="FFT cutoff [Hz], one or one per task axis (40,2,2)")  # fmt: skip
-    parser.add_argument("--delay", type=int, default=0,
-                        help="the rig's control delay [samples]: the law leads by it")  # fmt: skip
+                        "sensor's broadband noise stays out of ŵ (default: the file's; else "
+                        "off)")  # fmt: skip
+    parser.add_argument("--differentiation", choices=["fft", "central"], default=None,
+                        help="off-line Ẋ, Ẍ: the FFT filter or central differences (default: "
+                        "the file's; else fft)")  # fmt: skip
+    parser.add_argument("--cutoff", default=None,
+                        help="FFT cutoff [Hz], one or one per task axis (40,2,2) (default: the "
+                        f"file's; else {DEFAULT_CUTOFF})")  # fmt: skip
+    parser.add_argument("--end-window", type=float, default=None,
+                        help="the FFT filter's end fits, in periods of the cutoff (default: the "
+                        "file's; else 1.5)")  # fmt: skip
+    parser.add_argument("--delay", type=int, default=None,
+                        help="the rig's control delay [samples]: the law leads by it (default: "
+                        "the file's; else 0)")  # fmt: skip
     parser.add_argument("--q-cutoff", default=None, help="Q-filter cutoff [Hz], or one per joint")
     parser.add_argument("--q-order", type=int, default=4, help="Q-filter order")
+    parser.add_argument("--contact-stiffness", default=None, metavar="K|estimate|none",
+                        help="the surface's stiffness [N/m] fixed, identified from each log "
+                        "('estimate'), or no surface in the law ('none') (default: the file's; "
+                        "else estimate)")  # fmt: skip
+    parser.add_argument("--contact-normal", default=None, metavar="N1,N2,...|surface",
+                        help="the surface's normal in task coordinates, or 'surface' (the "
+                        "--environment's or the file's plane) (default: the file's; else "
+                        "estimated from the force on the translational axes)")  # fmt: skip
+    parser.add_argument("--safeguard", action=argparse.BooleanOptionalAction, default=None,
+                        help="watch learning and return to the best trial when it grows "
+                        "(ilic.laws.safeguard) (default: the file's; else on)")  # fmt: skip
     parser.add_argument("--out", required=True, help="learner state file (.npz), new")
     parser.add_argument("--force", action="store_true", help="replace an existing --out")
     return parser
@@ -61,7 +94,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     """Run ``ilic learn-init`` with parsed arguments."""
     from ilic.io.logs import log_columns
-    from ilic.laws.measurement import Measurement
     from ilic.learner import LearnerState
 
     check_outputs(gain_inputs(args), {"--out": args.out})
@@ -72,58 +104,13 @@ def run(args: argparse.Namespace) -> int:
         )
     experiment = source_experiment(args)
     setup, paper_gain = (experiment.setup, None) if experiment else gain_setup(args)
-    chosen = [name for name in ("L", "gamma", "inversion") if getattr(args, name) is not None]
-    if len(chosen) > 1 or (not chosen and paper_gain is None and experiment is None):
-        raise BadInput("give exactly one of --L, --gamma and --inversion")
-    if experiment is not None and not chosen:
-        spec = learner_spec(experiment.law)
-    elif args.inversion is not None:
-        if args.Kp is None or args.Kv is None:
-            raise BadInput("--inversion needs the rig's PD gains --Kp and --Kv")
-        if not 0 < args.inversion < 2:
-            raise BadInput(f"--inversion (γ) must be in (0, 2), got {args.inversion}")
-        gains = setup.gains
-        spec: dict[str, Any] = {
-            "kind": "plant_inversion", "rate": args.inversion,
-            "Kp": gains.stiffness.tolist(), "Kv": gains.damping.tolist(),
-        }  # fmt: skip
-    elif args.gamma is not None:
-        spec = {"kind": "model_based", "gamma": args.gamma}
-    else:
-        gain = paper_gain if args.L is None else parse_gain(args.L, setup.robot.nv, setup.task.dim)
-        spec = {"kind": "constant", "L": np.asarray(gain).tolist()}
-    if args.q_cutoff and "q_cutoff_hz" in spec:
-        raise BadInput("the --from experiment's law has its own Q-filter; drop --q-cutoff")
-    if args.delay < 0:
-        raise BadInput(f"--delay must be a whole number of samples >= 0, got {args.delay}")
-    spec["delay_samples"] = args.delay
-    if args.q_cutoff:
-        spec["q_cutoff_hz"] = parse_cutoffs(args.q_cutoff)
-        nyquist_hz = 0.5 * setup.settings.sampling_rate
-        if any(c is not None and not 0 < c < nyquist_hz for c in spec["q_cutoff_hz"]):
-            raise BadInput(f"--q-cutoff must lie in (0, {nyquist_hz:g}) Hz, got {args.q_cutoff}")
-        spec["q_order"] = args.q_order
-    if not args.contact_threshold >= 0:
-        raise BadInput(f"--contact-threshold must be >= 0, got {args.contact_threshold}")
-    cutoff = None
-    if args.differentiation == "fft":
-        try:
-            values = [float(c) for c in args.cutoff.split(",")]
-        except ValueError:
-            raise BadInput(f"--cutoff: cannot read {args.cutoff!r} (Hz, or one per axis)") from None
-        if len(values) not in (1, setup.task.dim):
-            raise BadInput(
-                f"--cutoff: give one cutoff or one per task axis ({setup.task.dim}), got "
-                f"{len(values)}"
-            )
-        cutoff = values[0] if len(values) == 1 else tuple(values)
-    if args.filter_force and args.differentiation != "fft":
-        raise BadInput("--filter-force needs --differentiation fft")
-    measurement = Measurement(
-        cutoff, args.differentiation, args.contact_threshold, filter_force=args.filter_force
-    )
+    notes: list[str] = []
+    spec = law_options(args, experiment, setup, paper_gain, notes)
+    measurement = measurement_options(args, experiment, setup, notes)
+    identification = identification_options(args, experiment, setup, notes)
+    safeguard = safeguard_options(args, experiment, notes)
     try:
-        state = LearnerState.from_setup(setup, spec, measurement)
+        state = LearnerState.from_setup(setup, spec, measurement, identification, safeguard)
     except InputError as error:  # the measurement's grid check: say it was --cutoff
         if str(error).startswith("cutoff_hz"):
             raise BadInput(f"--cutoff: {error}") from error
@@ -135,32 +122,213 @@ def run(args: argparse.Namespace) -> int:
             path = state.save(args.out)
     else:
         path = state.save(args.out)
-    print(f"wrote {path}: {setup.settings.samples} samples at {setup.settings.sampling_rate:g} Hz")
+    for note in notes:
+        print(f"note: {note}")
+    described = state.learner.identification
+    surface = "estimated" if described.mode == "estimate" else "none"
+    if described.mode == "fixed":
+        surface = f"{described.stiffness:g} N/m fixed"
+    print(f"wrote {path}: {setup.settings.samples} samples at {setup.settings.sampling_rate:g} Hz; "
+          f"law {spec['kind']}, lead {spec.get('delay_samples', 0)} samples; surface stiffness "
+          f"{surface}; safeguard {'on' if safeguard.enabled else 'off'}")  # fmt: skip
     columns = log_columns(setup.robot.joint_names, setup.task.axis_names)
     print(f"log columns: {','.join(columns)} (optionally u_<joint>...)")
     return EXIT_OK
 
 
-def learner_spec(law: Any) -> dict[str, Any]:
-    """The learner-state law of an experiment's law (constant or model-based L, or the
-    plant-inversion law with the setup's PD gains), with its Q-filter."""
-    from ilic.laws.eq16 import LearningLaw, ModelBasedGain
-    from ilic.laws.plant_inversion import PlantInversionLaw
+def law_options(
+    args: argparse.Namespace, experiment: Any, setup: Any, paper_gain: Any, notes: list[str]
+) -> dict[str, Any]:
+    """The law's specification (:mod:`ilic.laws.specs`): the experiment's, or the one the law
+    options give; with its lead and Q-filter."""
+    from ilic.laws.specs import law_spec
 
-    if isinstance(law, PlantInversionLaw):
-        spec: dict[str, Any] = {
-            "kind": "plant_inversion", "rate": law.rate,
-            "Kp": law.gains.stiffness.tolist(), "Kv": law.gains.damping.tolist(),
-        }  # fmt: skip
-    elif isinstance(law, LearningLaw) and isinstance(law.gain, ModelBasedGain):
-        spec = {"kind": "model_based", "gamma": law.gain.gamma}
-    elif isinstance(law, LearningLaw) and not callable(law.gain):
-        spec = {"kind": "constant", "L": np.asarray(law.gain).tolist()}
+    chosen = [
+        name for name in ("L", "gamma", "inversion", "law") if getattr(args, name) is not None
+    ]
+    if args.law == "tracking" and chosen == ["gamma", "law"]:
+        chosen = ["law"]  # --gamma is the tracking law's share of the PD gains
+    if len(chosen) > 1:
+        raise BadInput("give one of --L, --gamma, --inversion and --law")
+    if not chosen and paper_gain is None and experiment is None:
+        raise BadInput("give one of --L, --gamma, --inversion and --law (or --from)")
+    if experiment is not None and not chosen:
+        spec = law_spec(experiment.law)
     else:
-        raise BadInput(f"the experiment's law ({type(law).__name__}) has no learner state")
-    q_filter = getattr(law, "q_filter", None)
-    if q_filter is not None:
-        cutoff = q_filter.cutoff_hz
-        spec["q_cutoff_hz"] = list(cutoff) if isinstance(cutoff, tuple) else cutoff
-        spec["q_order"] = q_filter.order
+        spec = _chosen_law(args, setup, paper_gain)
+        if experiment is not None:
+            notes.append(f"--{chosen[0].lower() if chosen[0] != 'L' else 'L'} overrides the "
+                         f"file's law ({law_spec(experiment.law)['kind']})")  # fmt: skip
+    if args.delay is not None:
+        if args.delay < 0:
+            raise BadInput(f"--delay must be a whole number of samples >= 0, got {args.delay}")
+        if experiment is not None and spec.get("delay_samples", 0) != args.delay:
+            notes.append(f"--delay {args.delay} overrides the file's lead "
+                         f"({spec.get('delay_samples', 0)} samples)")  # fmt: skip
+        spec["delay_samples"] = args.delay
+    spec.setdefault("delay_samples", 0)
+    if args.q_cutoff:
+        if spec["kind"] == "pd":
+            raise BadInput("--q-cutoff: the PD loop alone learns nothing to filter")
+        if "q_cutoff_hz" in spec:
+            notes.append(f"--q-cutoff {args.q_cutoff} overrides the law's own Q-filter "
+                         f"({spec['q_cutoff_hz']} Hz)")  # fmt: skip
+        spec["q_cutoff_hz"] = parse_cutoffs(args.q_cutoff)
+        nyquist_hz = 0.5 * setup.settings.sampling_rate
+        if any(c is not None and not 0 < c < nyquist_hz for c in spec["q_cutoff_hz"]):
+            raise BadInput(f"--q-cutoff must lie in (0, {nyquist_hz:g}) Hz, got {args.q_cutoff}")
+        spec["q_order"] = args.q_order
     return spec
+
+
+def _chosen_law(args: argparse.Namespace, setup: Any, paper_gain: Any) -> dict[str, Any]:
+    from ilic.laws.norm_optimal import NormOptimalLaw
+    from ilic.laws.specs import law_spec
+    from ilic.laws.tracking import TrackingLaw
+
+    needs_gains = args.inversion is not None or args.law in ("norm_optimal", "tracking")
+    if needs_gains and args.source is None and (args.Kp is None or args.Kv is None):
+        what = "--inversion" if args.inversion is not None else f"--law {args.law}"
+        raise BadInput(f"{what} needs the rig's PD gains --Kp and --Kv (or --from)")
+    if args.inversion is not None:
+        if not 0 < args.inversion < 2:
+            raise BadInput(f"--inversion (γ) must be in (0, 2), got {args.inversion}")
+        gains = setup.gains
+        return {"kind": "plant_inversion", "rate": args.inversion,
+                "Kp": gains.stiffness.tolist(), "Kv": gains.damping.tolist(),
+                "contact_stiffness": "estimate"}  # fmt: skip
+    if args.law == "pd":
+        return {"kind": "pd"}
+    if args.law == "norm_optimal":
+        return law_spec(NormOptimalLaw.for_setup(setup))
+    if args.law == "tracking":
+        rate = 1.0 if args.gamma is None else args.gamma
+        return law_spec(TrackingLaw.for_setup(setup, rate))
+    if args.gamma is not None:
+        return {"kind": "model_based", "gamma": args.gamma}
+    gain = paper_gain if args.L is None else parse_gain(args.L, setup.robot.nv, setup.task.dim)
+    return {"kind": "constant", "L": np.asarray(gain).tolist()}
+
+
+def measurement_options(
+    args: argparse.Namespace, experiment: Any, setup: Any, notes: list[str]
+) -> Any:
+    """How the learner reads a log: the experiment's measurement (as ``ilic run`` uses it), or
+    the defaults above, with the options given replacing theirs."""
+    from dataclasses import replace
+
+    from ilic.laws.measurement import Measurement
+    from ilic.learner import default_measurement
+
+    fs = setup.settings.sampling_rate
+    if experiment is not None:
+        base = experiment.measurement or default_measurement(fs)
+    else:
+        base = Measurement(float(DEFAULT_CUTOFF), "fft", DEFAULT_CONTACT_THRESHOLD)
+    changes: dict[str, Any] = {}
+    if args.differentiation is not None:
+        changes["differentiation"] = args.differentiation
+        if args.differentiation == "central":
+            changes["cutoff_hz"] = None
+            changes["filter_force"] = False
+    if args.cutoff is not None:
+        try:
+            values = [float(c) for c in args.cutoff.split(",")]
+        except ValueError:
+            raise BadInput(f"--cutoff: cannot read {args.cutoff!r} (Hz, or one per axis)") from None
+        if len(values) not in (1, setup.task.dim):
+            raise BadInput(
+                f"--cutoff: give one cutoff or one per task axis ({setup.task.dim}), got "
+                f"{len(values)}"
+            )
+        changes["cutoff_hz"] = values[0] if len(values) == 1 else tuple(values)
+    if args.contact_threshold is not None:
+        if not args.contact_threshold >= 0:
+            raise BadInput(f"--contact-threshold must be >= 0, got {args.contact_threshold}")
+        changes["contact_threshold"] = args.contact_threshold
+    if args.filter_force is not None:
+        changes["filter_force"] = args.filter_force
+    if args.end_window is not None:
+        if not args.end_window > 0:
+            raise BadInput(f"--end-window must be > 0, got {args.end_window}")
+        changes["end_window"] = args.end_window
+    differentiation = changes.get("differentiation", base.differentiation)
+    if differentiation == "fft" and changes.get("cutoff_hz", base.cutoff_hz) is None:
+        changes["cutoff_hz"] = float(DEFAULT_CUTOFF)
+    if changes.get("filter_force", base.filter_force) and differentiation != "fft":
+        raise BadInput("--filter-force needs --differentiation fft")
+    if experiment is not None:
+        for key, value in changes.items():
+            if getattr(base, key) != value:
+                option = {"cutoff_hz": "--cutoff", "contact_threshold": "--contact-threshold",
+                          "filter_force": "--filter-force", "end_window": "--end-window",
+                          "differentiation": "--differentiation"}[key]  # fmt: skip
+                notes.append(f"{option} {value} overrides the file's {key} "
+                             f"({getattr(base, key)})")  # fmt: skip
+    try:
+        return replace(base, **changes)
+    except InputError as error:
+        if str(error).startswith("cutoff_hz"):
+            raise BadInput(f"--cutoff: {error}") from error
+        raise
+
+
+def identification_options(
+    args: argparse.Namespace, experiment: Any, setup: Any, notes: list[str]
+) -> Any:
+    """How the learner identifies the surface: the experiment's (or an estimate), the
+    ``--environment``'s plane as the prior, and the contact options given."""
+    from dataclasses import replace
+
+    from ilic.environments.compliant_surface import CompliantSurface
+    from ilic.laws.surface_identification import SurfaceIdentification
+
+    base = SurfaceIdentification()
+    if experiment is not None and experiment.identification is not None:
+        base = experiment.identification
+    environment = setup.environment
+    plane = environment if isinstance(environment, CompliantSurface) else None
+    if experiment is None and plane is not None:  # --environment: the prior, not ignored
+        base = SurfaceIdentification("estimate", plane.stiffness, plane.normal)
+        notes.append(f"--environment: the identification starts from its plane (k "
+                     f"{plane.stiffness:g} N/m), kept where a log cannot be fitted")  # fmt: skip
+    normal = base.normal
+    if args.contact_normal is not None:
+        if args.contact_normal == "surface":
+            if plane is None:
+                raise BadInput("--contact-normal surface needs a plane (--environment, or the "
+                               "file's [environment])")  # fmt: skip
+            normal = plane.normal
+        else:
+            try:
+                normal = np.array([float(c) for c in args.contact_normal.split(",")])
+            except ValueError:
+                raise BadInput(f"--contact-normal: cannot read {args.contact_normal!r} (one "
+                               "number per task axis, or 'surface')") from None  # fmt: skip
+    if args.contact_stiffness is not None:
+        chosen = SurfaceIdentification.from_option(args.contact_stiffness, normal)
+        if args.contact_stiffness == "estimate" and base.stiffness is not None:
+            chosen = replace(chosen, stiffness=base.stiffness)  # the prior stays
+    else:
+        chosen = replace(base, normal=normal)
+    chosen.check_task(setup.task)
+    if experiment is not None and chosen.describe() != base.describe():
+        notes.append(f"--contact-stiffness/--contact-normal override the file's surface "
+                     f"identification ({base.mode})")  # fmt: skip
+    return chosen
+
+
+def safeguard_options(args: argparse.Namespace, experiment: Any, notes: list[str]) -> Any:
+    from dataclasses import replace
+
+    from ilic.laws.safeguard import Safeguard
+
+    base = Safeguard()
+    if experiment is not None and experiment.safeguard is not None:
+        base = experiment.safeguard
+    if args.safeguard is None or args.safeguard == base.enabled:
+        return base
+    if experiment is not None:
+        notes.append(f"--{'no-' if not args.safeguard else ''}safeguard overrides the file's "
+                     "safeguard")  # fmt: skip
+    return replace(base, enabled=args.safeguard)

@@ -71,11 +71,16 @@ def run(args: argparse.Namespace) -> int:
     norms = state.norms
     applied = norms["applied_feedforward_error"][-1]
     scale = max(float(np.abs(previous).max()), 1.0)
+    review = step.review
     report = {
         "trial": state.trials - 1,
         "sup_w": norms["sup_w"][-1],
         "rms_w": norms["rms_w"][-1],
+        "peak_force": review["peak_force"],
         "contact_samples": norms["contact_samples"][-1],
+        "surface": review["surface"],
+        "rate": review["rate"],
+        "safeguard": review["safeguard"],
         "applied_feedforward_error": applied,
         "log_sha256": state.logs[-1]["sha256"],
         "feedforward": str(args.out),
@@ -84,9 +89,14 @@ def run(args: argparse.Namespace) -> int:
         print_json(report, indent=None)
         return EXIT_OK
     axes = state.task.axis_names
-    cells = ", ".join(f"{a} {v:.4g}" for a, v in zip(axes, report["sup_w"], strict=True))
-    print(f"trial {report['trial']}: sup|ŵ| {cells}; {report['contact_samples']} samples in "
-          f"contact; wrote {args.out}")  # fmt: skip
+    cells = ", ".join(f"{a} {v:.4g}" for a, v in zip(axes, report["rms_w"], strict=True))
+    print(f"trial {report['trial']}: RMS ŵ {cells}; peak |F| {report['peak_force']:.4g}; "
+          f"{report['contact_samples']} samples in contact; wrote {args.out}")  # fmt: skip
+    if step.measured.surface is not None:
+        print(f"surface: {step.measured.surface.summary()}")
+    action = report["safeguard"]
+    if action is not None:
+        print(f"safeguard: learning grew ({action['reason']}): {action['action']}")
     if state.trials > 1 and applied > APPLIED_TOLERANCE * scale:
         print(f"note: the log's m differs from the last feedforward written by up to "
               f"{applied:.4g}; the update adds to the m the log says was applied")  # fmt: skip

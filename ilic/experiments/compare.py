@@ -52,6 +52,7 @@ from ilic.laws.norm_optimal import REGULARIZATION, NormOptimalLaw
 from ilic.laws.pd_only import PDOnlyLaw
 from ilic.laws.plant_inversion import PlantInversionLaw
 from ilic.laws.q_filter import QFilter
+from ilic.laws.safeguard import Safeguard
 from ilic.laws.tracking import TrackingLaw
 from ilic.learning import check_run, learn, new_history
 from ilic.sim.record import TrialRecord
@@ -420,7 +421,9 @@ def run_law(
     failure = None
     try:
         learn(setup, timed, trials, history=history, progress=progress,  # type: ignore[arg-type]
-              trial_runner=runner, measurement=experiment.measurement)  # fmt: skip
+              trial_runner=runner, measurement=experiment.measurement,
+              identification=experiment.identification,
+              safeguard=experiment.safeguard or Safeguard(enabled=False))  # fmt: skip
     except IlicError as error:  # a law that diverges still has its finished trials
         failure = str(error)
     if not len(history):

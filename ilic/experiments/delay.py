@@ -28,6 +28,7 @@ import numpy as np
 from ilic.errors import IlicError, InputError
 from ilic.experiments.experiment import Experiment
 from ilic.laws.plant_inversion import PlantInversionLaw
+from ilic.laws.safeguard import Safeguard
 from ilic.learning import learn, new_history
 from ilic.sim.record import TrialRecord
 from ilic.sim.setup import Setup
@@ -105,7 +106,8 @@ def learn_with_delay(
     failure = None
     try:
         learn(setup, led, trials, progress=False, history=history,
-              trial_runner=feedforward_delay(delay_samples))  # fmt: skip
+              trial_runner=feedforward_delay(delay_samples),
+              safeguard=Safeguard(enabled=False))  # fmt: skip  # the law's own behaviour
     except IlicError as error:  # a run without the lead may diverge
         failure = str(error)
     ideal = experiment.ideal().position

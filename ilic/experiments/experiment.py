@@ -12,6 +12,8 @@ from ilic.errors import InputError
 from ilic.io.history import History
 from ilic.laws.base import UpdateLaw
 from ilic.laws.measurement import Measurement
+from ilic.laws.safeguard import Safeguard
+from ilic.laws.surface_identification import SurfaceIdentification
 from ilic.sim.ideal_response import IdealResponse, ideal_response
 from ilic.sim.setup import Setup
 
@@ -22,7 +24,10 @@ class Experiment:
 
     ``measurement`` is how the learner estimates each trial from its log (off-line
     derivatives, the force above which a sample is contact;
-    :class:`~ilic.laws.measurement.Measurement`, None: :func:`ilic.learner.default_measurement`).
+    :class:`~ilic.laws.measurement.Measurement`, None: :func:`ilic.learner.default_measurement`),
+    ``identification`` how it identifies the surface and ``safeguard`` how it watches itself
+    (None: the defaults of :mod:`ilic.laws.surface_identification` and
+    :mod:`ilic.laws.safeguard`).
     ``trials`` is how many trials a run learns for (``ilic run``); ``spec`` is the content of
     the experiment file it was built from (None when built in Python), which a run keeps in
     its history so that the history can be rebuilt into the same experiment."""
@@ -34,6 +39,8 @@ class Experiment:
     trials: int = 25
     measurement: Measurement | None = None
     spec: dict[str, Any] | None = field(default=None, repr=False, compare=False)
+    identification: SurfaceIdentification | None = None
+    safeguard: Safeguard | None = None
 
     def __post_init__(self) -> None:
         for name in ("name", "notes"):
@@ -50,6 +57,12 @@ class Experiment:
             check.instance(self.measurement, Measurement, "measurement", "an ilic Measurement")
         if self.spec is not None:
             check.instance(self.spec, dict, "spec", "a mapping (an experiment file's content)")
+        if self.identification is not None:
+            check.instance(self.identification, SurfaceIdentification, "identification",
+                           "an ilic SurfaceIdentification")  # fmt: skip
+            self.identification.check_task(self.setup.task)
+        if self.safeguard is not None:
+            check.instance(self.safeguard, Safeguard, "safeguard", "an ilic Safeguard")
 
     def ideal(self) -> IdealResponse:
         """X_e, F_e of eqs. 21–22 for this setup."""
@@ -62,4 +75,6 @@ class Experiment:
         from ilic.learning import learn
 
         options.setdefault("measurement", self.measurement)
+        options.setdefault("identification", self.identification)
+        options.setdefault("safeguard", self.safeguard)
         return learn(self.setup, self.law, self.trials if trials is None else trials, **options)

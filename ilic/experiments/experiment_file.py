@@ -23,6 +23,9 @@ import numpy as np
 
 from ilic.errors import ExperimentFileError, IlicError
 
+#: The [law] kinds (:data:`ilic.laws.specs.LAW_KINDS`, written out so that reading a file
+#: imports no law; tests/test_experiment_files.py checks they agree).
+LAW_KINDS = ("model_based", "plant_inversion", "constant", "norm_optimal", "tracking", "pd")
 #: The experiment files that ship with ilic, by name.
 BUNDLED_EXPERIMENTS = ("tt3000", "tt3000_eq16", "panda_table", "ur5_table")
 
@@ -178,12 +181,17 @@ SCHEMA: dict[str, Any] = {
         "mass": NUMBER,
     },
     "law": {
-        "kind": _choice("model_based", "plant_inversion", "constant", required=True),
+        "kind": _choice(*LAW_KINDS, required=True),
         "gamma": NUMBER,
         "L": MATRIX,
         "q_cutoff": CUTOFFS,
         "q_order": INTEGER,
         "lead": INTEGER,
+        "regularization": NUMBER,
+        "null_space_weight": NUMBER,
+        "error_weight": MATRIX,
+        "change_weight": MATRIX,
+        "size_weight": MATRIX,
     },
     "sensing": {
         "encoder_resolution": Key("a list of numbers (0: exact)", _numbers),
@@ -197,6 +205,20 @@ SCHEMA: dict[str, Any] = {
         "derivative_cutoff": CUTOFFS,
         "contact_threshold": NUMBER,
         "filter_force": BOOLEAN,
+        "end_window": NUMBER,
+        "contact_stiffness": Key(
+            "a stiffness [N/m], 'estimate' or 'none'",
+            lambda v: (_is_number(v) and v > 0) or v in ("estimate", "none"),
+        ),
+        "contact_normal": Key(
+            "a list of numbers (one per task axis) or 'surface' (the [environment]'s)",
+            lambda v: _numbers(v) or v == "surface",
+        ),
+        "safeguard": BOOLEAN,
+        "safeguard_growth": NUMBER,
+        "safeguard_patience": INTEGER,
+        "safeguard_reduction": NUMBER,
+        "safeguard_floor": NUMBER,
     },
     "plant": {
         "scenario": _choice("ideal", "realistic"),
@@ -447,7 +469,10 @@ def build_experiment(spec: ExperimentSpec):
             experiment, law=replace(experiment.law, delay_samples=lead)))  # fmt: skip
     if "learner" in spec.data:
         measurement = _build("learner", spec, _measurement, experiment.setup.task.dim)
-        experiment = replace(experiment, measurement=measurement)
+        identification = _build("learner", spec, _identification, experiment.setup)
+        safeguard = _build("learner", spec, _safeguard)
+        experiment = replace(experiment, measurement=measurement, identification=identification,
+                             safeguard=safeguard)  # fmt: skip
     return experiment
 
 
@@ -619,7 +644,38 @@ def _measurement(spec: ExperimentSpec, m: int):
     return Measurement(
         cutoff, differentiation, float(table.get("contact_threshold", 0.0)),
         filter_force=bool(table.get("filter_force", False)),
+        end_window=float(table.get("end_window", 1.5)),
     )  # fmt: skip
+
+
+def _identification(spec: ExperimentSpec, setup):
+    """How the learner identifies the surface (the ``[learner]`` table's ``contact_stiffness``
+    and ``contact_normal``; :mod:`ilic.laws.surface_identification`)."""
+    from ilic.environments.compliant_surface import CompliantSurface
+    from ilic.laws.surface_identification import SurfaceIdentification
+
+    table = spec.data["learner"]
+    normal = table.get("contact_normal")
+    if isinstance(normal, str):  # "surface": the experiment's own surface's normal
+        if not isinstance(setup.environment, CompliantSurface):
+            raise spec.error("learner.contact_normal", "'surface' needs an [environment] plane")
+        normal = setup.environment.normal
+    elif normal is not None:
+        normal = np.asarray(normal, dtype=float)
+    identification = SurfaceIdentification.from_option(table.get("contact_stiffness"), normal)
+    identification.check_task(setup.task)
+    return identification
+
+
+def _safeguard(spec: ExperimentSpec):
+    """How the learner watches itself (the ``[learner]`` table's ``safeguard`` keys;
+    :mod:`ilic.laws.safeguard`)."""
+    from ilic.laws.safeguard import Safeguard
+
+    table = spec.data["learner"]
+    values = {key: table[f"safeguard_{key}"] for key in ("growth", "patience", "reduction",
+              "floor") if f"safeguard_{key}" in table}  # fmt: skip
+    return Safeguard(**values, enabled=bool(table.get("safeguard", True)))
 
 
 def _plane(spec: ExperimentSpec, axis_names: tuple[str, ...]):
@@ -748,18 +804,52 @@ def _given_gains(spec: ExperimentSpec, n: int):
 
 
 def _joint_law(spec: ExperimentSpec, setup):
+    """The [law] table's law on a setup (every kind of :data:`LAW_KINDS`)."""
     from ilic.laws.eq16 import LearningLaw, ModelBasedGain
+    from ilic.laws.norm_optimal import REGULARIZATION, NormOptimalLaw
+    from ilic.laws.pd_only import PDOnlyLaw
     from ilic.laws.plant_inversion import PlantInversionLaw
+    from ilic.laws.tracking import TrackingLaw
 
     law = spec.data["law"]
     n, m = setup.robot.nv, setup.task.dim
+    kind = law["kind"]
+    own = {"norm_optimal": ("regularization", "null_space_weight", "error_weight",
+                            "change_weight", "size_weight"), "constant": ("L",)}  # fmt: skip
+    for key in ("regularization", "null_space_weight", "error_weight", "change_weight",
+                "size_weight", "L"):  # fmt: skip
+        if key in law and key not in own.get(kind, ()):
+            raise spec.error(f"law.{key}", f"law.{key} is not a setting of kind {kind!r}")
+    if kind == "pd":
+        if "q_cutoff" in law or "gamma" in law:
+            raise spec.error("law", "kind 'pd' (the PD loop alone) learns nothing: drop its "
+                                    "gamma and q_cutoff")  # fmt: skip
+        return PDOnlyLaw()
     q_filter = _q_filter(spec, n)
-    if law["kind"] == "constant":
+    if kind == "constant":
         if "L" not in law:
             raise spec.error("law", "kind 'constant' needs law.L")
         return LearningLaw(_rectangular(spec, "law.L", law["L"], n, m), q_filter)
+    if kind == "tracking":
+        return TrackingLaw.for_setup(setup, float(law.get("gamma", 1.0)), q_filter=q_filter)
+    if kind == "norm_optimal":
+        built = NormOptimalLaw.for_setup(
+            setup, float(law.get("regularization", REGULARIZATION)),
+            null_space_weight=float(law.get("null_space_weight", 1.0)),
+            error_weight=None if "error_weight" not in law else _square(
+                spec, "law.error_weight", law["error_weight"], m),
+            size_weight=0.0 if "size_weight" not in law else _square(
+                spec, "law.size_weight", law["size_weight"], n),
+            q_filter=q_filter,
+        )  # fmt: skip
+        if "change_weight" in law:
+            from dataclasses import replace
+
+            built = replace(built, change_weight=_square(spec, "law.change_weight",
+                                                         law["change_weight"], n))  # fmt: skip
+        return built
     gamma = float(law.get("gamma", 0.5))
-    if law["kind"] == "model_based":
+    if kind == "model_based":
         return LearningLaw(ModelBasedGain.for_setup(setup, gamma), q_filter)
     return PlantInversionLaw.for_setup(setup, gamma, q_filter=q_filter)
 
@@ -785,14 +875,10 @@ def _frame_experiment(spec: ExperimentSpec, robot):
         gains = _build("gains", spec, _given_gains, n)
     law_table = spec.data["law"]
     q_filter = _build("law", spec, _q_filter, n)
-    if law_table["kind"] == "constant":
-        from ilic.laws.eq16 import LearningLaw
 
-        if "L" not in law_table:
-            raise spec.error("law", "kind 'constant' needs law.L")
-        law: Any = LearningLaw(_rectangular(spec, "law.L", law_table["L"], n, dim), q_filter)
-    else:
-        law = law_table["kind"]
+    def law(setup):  # the [law] table's law on the contact task's setup
+        return _build("law", spec, _joint_law, setup)
+
     fs = float(spec.get("trial", "sampling_rate"))
     sensing = _build("sensing", spec, _sensing, n, dim)
 

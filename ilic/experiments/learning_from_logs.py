@@ -31,6 +31,7 @@ from ilic.experiments.experiment import Experiment
 from ilic.experiments.robustness import learn_with_sensing, rig_measurement, rig_sensing
 from ilic.io.history import History
 from ilic.laws.q_filter import QFilter
+from ilic.laws.safeguard import Safeguard
 from ilic.learning import learn, new_history
 from ilic.sim.arm_in_contact import ArmInContact
 
@@ -44,7 +45,8 @@ def learn_noise_free(experiment: Experiment, trials: int, law=None) -> History:
     """The experiment's learning, noise-free, with the learner's default measurement."""
     law = experiment.law if law is None else law
     history = new_history(experiment.setup, law, experiment.ideal())
-    return learn(experiment.setup, law, trials, history=history, progress=False)
+    return learn(experiment.setup, law, trials, history=history, progress=False,
+                 safeguard=Safeguard(enabled=False))  # fmt: skip
 
 
 def zero_order_hold_split(experiment: Experiment, history: History, k: int) -> dict[str, Any]:

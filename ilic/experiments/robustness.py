@@ -17,6 +17,7 @@ from ilic.errors import InputError
 from ilic.experiments.tt3000 import Experiment
 from ilic.io.history import History
 from ilic.laws.measurement import Measurement
+from ilic.laws.safeguard import Safeguard
 from ilic.learning import learn
 from ilic.sim.perturbations import Perturbations
 from ilic.sim.sensing import EncoderQuantizer, ForceSensorNoise, Sensing
@@ -31,6 +32,11 @@ FORCE_NOISE_STD = 0.5  # [N], Gaussian, on the contact axis (joint 1)
 #: at t = 0 and the contact onset; joints 2–3 (5·10⁻⁵ rad counts) move below 0.2 Hz
 RIG_DERIVATIVE_CUTOFF_HZ = (40.0, 2.0, 2.0)
 RIG_VELOCITY_CUTOFF_HZ = 30.0  # the PD loop's on-line velocity filter
+#: The FFT filter's end fits over 3 cutoff periods (0.075 s on joint 1, 1.5 s on joints 2–3),
+#: twice the default: the PD loop's quantisation chatter, far above the 2 Hz cutoff of joints
+#: 2–3, passes the shorter end fits into the last samples' ŵ and varies from trial to trial
+#: (docs/fft_derivatives.md, "Chatter at the ends").
+RIG_END_WINDOW = 3.0
 #: |F̂| above it is contact [N]: 4 standard deviations of the force noise (a false contact
 #: in about 6·10⁻⁵ of the free samples)
 RIG_CONTACT_THRESHOLD = 4 * FORCE_NOISE_STD
@@ -78,7 +84,8 @@ def sweep_bound(
             perturbations=Perturbations(**{bound: float(value)}, seed=seed),
             sensing=sensing,
         )
-        history = learn(setup, experiment.law, trials, progress=False, measurement=measurement)
+        history = learn(setup, experiment.law, trials, progress=False, measurement=measurement,
+                        safeguard=Safeguard(enabled=False))  # fmt: skip
         final, measured = final_level(history)
         points.append(SweepPoint(bound, float(value), final, measured, history.error_norms("w")[0]))
     return points
@@ -107,7 +114,8 @@ def rig_measurement(differentiation: str = "fft") -> Measurement:
     or by ``"central"`` differences, and contact where |F̂| > :data:`RIG_CONTACT_THRESHOLD`."""
     if differentiation != "fft":
         return Measurement(None, differentiation, RIG_CONTACT_THRESHOLD)  # type: ignore[arg-type]
-    return Measurement(RIG_DERIVATIVE_CUTOFF_HZ, "fft", RIG_CONTACT_THRESHOLD, filter_force=True)
+    return Measurement(RIG_DERIVATIVE_CUTOFF_HZ, "fft", RIG_CONTACT_THRESHOLD, filter_force=True,
+                       end_window=RIG_END_WINDOW)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -140,7 +148,8 @@ def learn_with_sensing(
     X_e − X_k."""
     setup = replace(experiment.setup, sensing=sensing)
     measurement = rig_measurement() if measurement is None else measurement
-    history = learn(setup, experiment.law, trials, progress=False, measurement=measurement)
+    history = learn(setup, experiment.law, trials, progress=False, measurement=measurement,
+                    safeguard=Safeguard(enabled=False))  # fmt: skip
     ideal = experiment.ideal().position
     motion = np.array([np.abs(ideal - record.x).max(axis=0) for record in history.trials])
     return SensedLearning(

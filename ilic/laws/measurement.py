@@ -31,6 +31,7 @@ from ilic import _validation as check
 from ilic.errors import InputError, LogError
 from ilic.impedance import ErrorForm, TargetImpedance
 from ilic.io.logs import TrialLog
+from ilic.laws.surface_identification import SurfaceEstimate
 from ilic.signals import central_differences, fft_derivatives
 from ilic.sim.setup import SampledReference
 from ilic.tasks.base import TaskSpace
@@ -49,7 +50,9 @@ class MeasuredTrial:
     ``xdd`` the off-line estimates of X, Ẋ, Ẍ; ``force`` the measured F; ``w`` the measured
     impedance error ŵ (eq. 13 or 44). ``contact`` (N,): |F̂| above the threshold.
     ``reference``: the learner's X_d, Ẋ_d, Ẍ_d on the same grid (None when the trial was
-    built without one), which a law that tracks X_d reads.
+    built without one), which a law that tracks X_d reads. ``surface``: what the learner
+    identified of the surface from this log (:mod:`ilic.laws.surface_identification`; None
+    where no learner did), which the laws that invert the loop in contact read.
     """
 
     time: np.ndarray
@@ -63,6 +66,7 @@ class MeasuredTrial:
     m: np.ndarray
     u: np.ndarray | None = None
     reference: SampledReference | None = None
+    surface: SurfaceEstimate | None = None
 
     @property
     def samples(self) -> int:
@@ -89,12 +93,15 @@ class Measurement:
     unused with ``"central"``). ``contact_threshold`` [N or N m]: a sample is in contact
     when |F̂| exceeds it; 0 suits an exact force, a noisy sensor needs a few of its
     standard deviations. ``filter_force`` low-passes F̂ like X̂ (FFT differentiation only).
+    ``end_window``: the FFT filter's end fits over ``end_window / cutoff`` seconds
+    (:func:`ilic.signals.fft_derivatives`; docs/fft_derivatives.md).
     """
 
     cutoff_hz: float | tuple[float, ...] | None = None
     differentiation: Differentiation = "fft"
     contact_threshold: float = 0.0
     filter_force: bool = False
+    end_window: float = 1.5
 
     def __post_init__(self) -> None:
         if self.differentiation not in DIFFERENTIATIONS:
@@ -123,6 +130,7 @@ class Measurement:
             raise InputError(f"filter_force must be True or False, got {self.filter_force!r}")
         if self.filter_force and self.differentiation != "fft":
             raise InputError("filter_force needs differentiation 'fft' (the filter it shares)")
+        object.__setattr__(self, "end_window", check.positive(self.end_window, "end_window"))
 
     def cutoffs(self, axes: int) -> tuple[float, ...]:
         """The FFT cutoff of each of ``axes`` task axes [Hz]."""
@@ -156,8 +164,8 @@ class Measurement:
             return x, xd, xdd
         cutoffs = self.cutoffs(x.shape[1])
         if len(set(cutoffs)) == 1:
-            return fft_derivatives(x, dt, cutoffs[0])
-        columns = [fft_derivatives(x[:, j], dt, c) for j, c in enumerate(cutoffs)]
+            return fft_derivatives(x, dt, cutoffs[0], self.end_window)
+        columns = [fft_derivatives(x[:, j], dt, c, self.end_window) for j, c in enumerate(cutoffs)]
         x_f, xd, xdd = (np.column_stack(parts) for parts in zip(*columns, strict=True))
         return x_f, xd, xdd
 
@@ -206,6 +214,7 @@ class Measurement:
             "cutoff_hz": list(cutoff) if isinstance(cutoff, tuple) else cutoff,
             "contact_threshold": self.contact_threshold,
             "filter_force": self.filter_force,
+            "end_window": self.end_window,
         }
 
     @classmethod
@@ -217,6 +226,7 @@ class Measurement:
             spec.get("differentiation", "fft"),
             spec.get("contact_threshold", 0.0),
             bool(spec.get("filter_force", False)),
+            float(spec.get("end_window", 1.5)),
         )
 
 

@@ -11,15 +11,15 @@ Pinocchio's analytic derivatives, lifted over the samples, solved by a Riccati r
 is eq. 16 with L replaced by the operator (G_kᵀ Q G_k + R + S)⁻¹ G_kᵀ Q (Amann, Owens and
 Rogers' norm-optimal ILC, here on w rather than on a tracking error).
 
-The surface is not given: it identifies K̂_E = k n nᵀ from each trial's measured force and
-position in contact (:func:`estimate_surface_stiffness`) and the Coulomb friction the normal
-force drags along (:func:`estimate_contact_friction`), and treats the samples where |F̂|
-exceeds the learner's threshold as in contact. With an exact model (the plant is the
-model, the linearisation holds) and S = 0 the cost of trial k + 1 is at most that of keeping
-m_k, so ‖ŵ_{k+1}‖_Q ≤ ‖ŵ_k‖_Q: the error decreases monotonically (tests/test_laws_norm_optimal.py
-shows it on the ideal TT3000). R sets how far one trial moves: where G is small (the stiff PD
-loop's low frequencies on the TT3000's joint 1, where δw ≈ −K_m K_p⁻¹ δm) a larger R slows
-learning; R → 0 approaches the inverse of the model.
+The surface is not given: it takes K̂_E = k n nᵀ the learner identified from each trial's
+measured force and position in contact (:mod:`ilic.laws.surface_identification`), identifies
+the Coulomb friction the normal force drags along (:func:`estimate_contact_friction`), and
+treats the samples where |F̂| exceeds the learner's threshold as in contact. With an exact
+model (the plant is the model, the linearisation holds) and S = 0 the cost of trial k + 1 is at
+most that of keeping m_k, so ‖ŵ_{k+1}‖_Q ≤ ‖ŵ_k‖_Q: the error decreases monotonically
+(tests/test_laws_norm_optimal.py shows it on the ideal TT3000). R sets how far one trial
+moves: where G is small (the stiff PD loop's low frequencies on the TT3000's joint 1, where
+δw ≈ −K_m K_p⁻¹ δm) a larger R slows learning; R → 0 approaches the inverse of the model.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ from ilic.laws.lifted_loop import (
     norm_optimal_update,
 )
 from ilic.laws.measurement import MeasuredTrial
-from ilic.laws.plant_inversion import estimate_contact_stiffness
+from ilic.laws.plant_inversion import identified_stiffness
 from ilic.laws.q_filter import QFilter
 from ilic.signals import fft_derivatives
 from ilic.sim.setup import FeedbackGains, Setup
@@ -189,15 +189,13 @@ class NormOptimalLaw:
         return trial.q, v, a
 
     def stiffness_for(self, trial: MeasuredTrial) -> np.ndarray:
-        """K̂_E (m, m) used for one trial: given, or identified (:func:`estimate_surface_stiffness`
-        on a task whose axes share one unit, else from the force's direction alone)."""
+        """K̂_E (m, m) used for one trial: given, none, or what the learner identified
+        (:func:`ilic.laws.plant_inversion.identified_stiffness`)."""
         m = self.task.dim
         if self.contact_stiffness is None:
             return np.zeros((m, m))
         if isinstance(self.contact_stiffness, str):
-            if len(set(self.task.units)) > 1:  # spreads in m and rad do not compare
-                return estimate_contact_stiffness(trial.x, trial.force, trial.contact)
-            return estimate_surface_stiffness(trial.x, trial.force, trial.contact)
+            return identified_stiffness(self.task, trial)
         return self.contact_stiffness
 
     def surface_along(self, trial: MeasuredTrial) -> np.ndarray:
@@ -256,42 +254,6 @@ class NormOptimalLaw:
             "q_filter": None if self.q_filter is None else vars(self.q_filter),
             "delay_samples": self.delay_samples,
         }
-
-
-def estimate_surface_stiffness(
-    position: np.ndarray, force: np.ndarray, contact: np.ndarray
-) -> np.ndarray:
-    """K̂_E = k n nᵀ (m, m) of a plane from the samples in contact: n is the force's principal
-    direction less its components along the directions the contact positions X spread over
-    (those with a spread above a fifth of the largest: the arm sliding on the plane), since
-    the contact points lie on the plane and tangential friction tilts the force away from its
-    normal by atan μ. On a normal so tilted the sliding reads as penetration: on the Panda
-    table (μ = 0.2) the force's own direction
-    (:func:`ilic.laws.plant_inversion.estimate_contact_stiffness`) gave k ≈ 110 N/m for a
-    10⁴ N/m table. k > 0 is the least-squares slope of n·F ≈ f₀ − k n·X; fewer than 3 contact
-    samples, or k <= 0, give K̂_E = 0."""
-    x, f = np.asarray(position, dtype=float), np.asarray(force, dtype=float)
-    rows = np.asarray(contact, dtype=bool)
-    m = x.shape[1]
-    if rows.sum() < 3:
-        return np.zeros((m, m))
-    normal = np.linalg.svd(f[rows], full_matrices=False)[2][0]  # principal force direction
-    spread, directions = np.linalg.svd(x[rows] - x[rows].mean(axis=0), full_matrices=False)[1:]
-    if m >= 2 and spread[0] > 0:
-        sliding = directions[spread > 0.2 * spread[0]]
-        if len(sliding) < m:
-            projected = normal - sliding.T @ (sliding @ normal)
-            if np.linalg.norm(projected) > 0.5:  # within 60° of the force: a plane's normal
-                normal = projected / np.linalg.norm(projected)
-    along_force = f[rows] @ normal
-    if along_force.mean() < 0:
-        normal, along_force = -normal, -along_force
-    along_position = x[rows] @ normal
-    if along_position.std() == 0:
-        return np.zeros((m, m))
-    design = np.column_stack([np.ones(len(along_position)), -along_position])
-    (_, slope), *_ = np.linalg.lstsq(design, along_force, rcond=None)
-    return max(float(slope), 0.0) * np.outer(normal, normal)
 
 
 def _rank_one(stiffness: np.ndarray) -> tuple[float, np.ndarray]:

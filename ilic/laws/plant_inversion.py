@@ -24,9 +24,10 @@ terms are not inverted (their linearisation is a small part of the loop); the ZO
 sampling makes the inversion approximate at the highest frequencies.
 
 The model it needs is the one eq. 17 already needs: a nominal inertia M̂ (by default the
-URDF model's M(q)). The environment stiffness K̂_E is identified from each trial's recorded
-force and position in contact (:func:`estimate_contact_stiffness`), so no environment model
-is given. Like every law it reads the measured trial only
+URDF model's M(q)). The environment stiffness K̂_E is what the learner identified from each
+trial's measured force and position in contact (the trial's ``surface``,
+:mod:`ilic.laws.surface_identification`), so no environment model is given. Like every law
+it reads the measured trial only
 (:class:`ilic.laws.measurement.MeasuredTrial`): the estimated X̂, the measured F̂, and contact
 where |F̂| exceeds the measurement's threshold.
 """
@@ -47,41 +48,12 @@ from ilic.impedance import TargetImpedance
 from ilic.laws.base import apply_lead, check_delay, loop_differences
 from ilic.laws.measurement import MeasuredTrial
 from ilic.laws.q_filter import QFilter
+from ilic.laws.surface_identification import SurfaceIdentification
 from ilic.sim.setup import FeedbackGains, Setup
 from ilic.tasks.base import TaskSpace
 from ilic.tasks.joint_space import JointSpace
 
 InertiaModel = np.ndarray | Callable[[np.ndarray], ArrayLike]
-
-
-def estimate_contact_stiffness(
-    position: np.ndarray, force: np.ndarray, contact: np.ndarray
-) -> np.ndarray:
-    """K̂_E = k n nᵀ (m, m) of a frictionless surface, from the samples in contact.
-
-    The normal n is the force's principal direction over the contact samples (task
-    coordinates); k > 0 is the least-squares slope of n·F ≈ f₀ − k n·X. A full
-    regression of F on X would be ill-conditioned: along a reference the coordinates move
-    together, and force-sensor noise then swamps the cross terms. Fewer than 3 contact
-    samples, or a fitted k <= 0, give K̂_E = 0 (nothing to identify).
-    """
-    x, f = np.asarray(position, dtype=float), np.asarray(force, dtype=float)
-    rows = np.asarray(contact, dtype=bool)
-    if x.ndim != 2 or f.shape != x.shape or rows.shape != x.shape[:1]:
-        raise InputError(
-            "estimate_contact_stiffness needs position and force of shape (N, m) and contact "
-            f"of shape (N,), got {x.shape}, {f.shape}, {rows.shape}"
-        )
-    m = x.shape[1]
-    if rows.sum() < 3:
-        return np.zeros((m, m))
-    normal = np.linalg.svd(f[rows], full_matrices=False)[2][0]  # principal force direction
-    along_force, along_position = f[rows] @ normal, x[rows] @ normal
-    if along_position.std() == 0:
-        return np.zeros((m, m))
-    design = np.column_stack([np.ones(len(along_position)), -along_position])
-    (_, slope), *_ = np.linalg.lstsq(design, along_force, rcond=None)
-    return max(float(slope), 0.0) * np.outer(normal, normal)
 
 
 @dataclass(frozen=True)
@@ -150,6 +122,17 @@ def admittance_correction(
     return e, ed, edd
 
 
+def identified_stiffness(task: TaskSpace, trial: MeasuredTrial) -> np.ndarray:
+    """K̂_E (m, m) of a measured trial: the surface the learner identified from its log, or,
+    for a trial no learner measured, the identification's default on it alone."""
+    surface = trial.surface
+    if surface is None:
+        surface = SurfaceIdentification().identify(
+            task, trial.x, trial.xd, trial.force, trial.contact
+        )
+    return surface.matrix()
+
+
 class ModelInertia:
     """q → M(q) of a Pinocchio model (CRBA, symmetrised), for trusted configurations."""
 
@@ -176,8 +159,8 @@ class PlantInversionLaw:
     the environment's damping and inertia are not modelled (K̂_E is a stiffness).
     ``inertia`` is the nominal joint-space M̂ (n, n) or a function q → M̂(q);
     ``rate`` γ ∈ (0, 2) is the per-trial contraction 1 − γ of the linearised update;
-    ``contact_stiffness`` is K̂_E (m, m), or ``"estimate"`` to identify it from each
-    trial (:func:`estimate_contact_stiffness`), or ``None`` to ignore the environment;
+    ``contact_stiffness`` is K̂_E (m, m), or ``"estimate"`` for what the learner identified
+    from each trial (:func:`identified_stiffness`), or ``None`` to ignore the environment;
     ``delay_samples`` is the control delay d it is told: it applies its update d samples
     earlier (:func:`ilic.laws.base.apply_lead`).
     """
@@ -282,29 +265,27 @@ class PlantInversionLaw:
         jacobians = np.stack([self.task.jacobian(qi) for qi in q])
         return jacobians, np.linalg.pinv(jacobians)
 
-    def stiffness_for(self, x: np.ndarray, force: np.ndarray, contact: np.ndarray) -> np.ndarray:
-        """K̂_E used for one trial (m, m)."""
+    def stiffness_for(self, trial: MeasuredTrial) -> np.ndarray:
+        """K̂_E used for one trial (m, m): given, none, or what the learner identified."""
         m = self.task.dim
         if self.contact_stiffness is None:
             return np.zeros((m, m))
         if isinstance(self.contact_stiffness, str):
-            return estimate_contact_stiffness(x, force, contact)
+            return identified_stiffness(self.task, trial)
         return self.contact_stiffness
 
     def step(
         self,
         q: np.ndarray,
-        x: np.ndarray,
-        force: np.ndarray,
         contact: np.ndarray,
+        stiffness: np.ndarray,
         w: np.ndarray,
         m: np.ndarray,
         sampling_rate: float,
     ) -> np.ndarray:
-        """m_{k+1} from sampled q (N, n), X (N, m), F (N, m), contact (N,), w (N, m), m_k (N, n)."""
+        """m_{k+1} from sampled q (N, n), contact (N,), K̂_E (m, m), w (N, m), m_k (N, n)."""
         dt = 1.0 / sampling_rate
         contact = np.asarray(contact, dtype=bool)
-        stiffness = self.stiffness_for(x, force, contact)
         e, ed, edd = admittance_correction(self.impedance, w, contact, stiffness, dt)
         kp, kv = self.gains.stiffness, self.gains.damping
         environment = contact[:, None] * (e @ stiffness.T)  # K̂_E e, in contact only
@@ -318,10 +299,12 @@ class PlantInversionLaw:
         return m + apply_lead(update, self.delay_samples)
 
     def update(self, trial: MeasuredTrial) -> np.ndarray:
-        """m_{k+1} from the measured trial: q̂, X̂, F̂, contact from |F̂|, ŵ, the applied m_k."""
+        """m_{k+1} from the measured trial: q̂, contact from |F̂|, the identified K̂_E, ŵ, the
+        applied m_k."""
         return self.step(
-            trial.q, trial.x, trial.force, trial.contact, trial.w, trial.m, trial.sampling_rate
-        )
+            trial.q, trial.contact, self.stiffness_for(trial), trial.w, trial.m,
+            trial.sampling_rate,
+        )  # fmt: skip
 
     def describe(self) -> dict[str, Any]:
         """JSON-serialisable description for a history's metadata."""

@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from ilic.errors import DivergenceError, IlicError
+from ilic.laws.safeguard import Safeguard
 
 OUTCOMES = ("monotonic", "converged_after_growth", "diverged", "error")
 #: A trial-to-trial factor of the monotonic check up to 1 + this is no growth
@@ -187,7 +188,8 @@ def _compute(task: PointTask, files: dict[str, str], row: dict[str, Any]) -> Non
     began = time.perf_counter()
     try:
         learn(setup, law, trials, path=path, history=history, progress=False,
-              measurement=experiment.measurement)  # fmt: skip
+              measurement=experiment.measurement, identification=experiment.identification,
+              safeguard=experiment.safeguard or Safeguard(enabled=False))  # fmt: skip
     except DivergenceError as e:
         failure = f"DivergenceError: {e}"
     row["seconds_learning"] = time.perf_counter() - began
