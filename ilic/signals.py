@@ -66,15 +66,19 @@ def _low_pass(f: np.ndarray, cutoff_hz: float) -> np.ndarray:
 
 
 def _end_fits(
-    x: np.ndarray, dt: float, cutoff_hz: float, periods: float = _END_FIT_CUTOFF_PERIODS
+    x: np.ndarray,
+    dt: float,
+    cutoff_hz: float,
+    periods: float = _END_FIT_CUTOFF_PERIODS,
+    degree: int = _END_FIT_DEGREE,
 ) -> tuple[np.ndarray, ...]:
-    """Values and curvatures at both ends of x (N, dim), by least-squares end polynomials
-    over ``periods`` / ``cutoff_hz`` seconds."""
+    """Values and curvatures at both ends of x (N, dim), by least-squares end polynomials of
+    ``degree`` over ``periods`` / ``cutoff_hz`` seconds."""
     n = x.shape[0]
     window = round(periods / (cutoff_hz * dt)) + 1
-    window = min(n, max(_END_FIT_DEGREE + 2, window))
+    window = min(n, max(degree + 2, window))
     span = (window - 1) * dt
-    vander = np.vander(np.linspace(0.0, 1.0, window), _END_FIT_DEGREE + 1, increasing=True)
+    vander = np.vander(np.linspace(0.0, 1.0, window), degree + 1, increasing=True)
     fit = np.linalg.pinv(vander)[[0, 2]]  # rows: value, half the curvature (in span units)
     head = fit @ x[:window]
     tail = fit @ x[: -window - 1 : -1]  # time reversed: the curvature keeps its sign
@@ -84,7 +88,11 @@ def _end_fits(
 
 
 def fft_derivatives(
-    x: ArrayLike, dt: float, cutoff_hz: float, end_window: float = _END_FIT_CUTOFF_PERIODS
+    x: ArrayLike,
+    dt: float,
+    cutoff_hz: float,
+    end_window: float = _END_FIT_CUTOFF_PERIODS,
+    end_degree: int = _END_FIT_DEGREE,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Off-line zero-phase low-pass filtering and differentiation in the frequency domain.
 
@@ -97,12 +105,15 @@ def fft_derivatives(
         end_window: the end fits' window in periods of the cutoff (``end_window / cutoff_hz``
             seconds at each end; docs/fft_derivatives.md: a longer window passes less of what
             lies above the cutoff into the end samples, and is biased for content near it).
+        end_degree: the end fits' polynomial degree, 2 to 6 (a lower one passes less noise
+            and chatter into the end estimates, and follows less motion near the ends).
 
     Returns:
         ``(x_filtered, x_dot, x_ddot)``, each shaped like ``x``.
 
     Method: subtract the cubic that matches the end values and curvatures (estimated by
-    least-squares quartics over ``end_window / cutoff_hz`` s at each end), extend the residual
+    least-squares polynomials of ``end_degree`` (quartics) over ``end_window / cutoff_hz`` s at
+    each end), extend the residual
     oddly about both end samples to a period of 2 (N - 1) samples, ``numpy.fft.rfft``,
     multiply by the low-pass gain and by (j w) and (j w)^2, invert, and add back the
     cubic and its derivatives. The module docstring compares end treatments and gives
@@ -129,7 +140,8 @@ def fft_derivatives(
     duration = (n - 1) * step
     s = np.linspace(0.0, 1.0, n)[:, None]
     periods = check.positive(end_window, "end_window")
-    value_0, curv_0, value_1, curv_1 = _end_fits(columns, step, cutoff, periods)
+    degree = check.integer(end_degree, "end_degree", 2, 6)
+    value_0, curv_0, value_1, curv_1 = _end_fits(columns, step, cutoff, periods, degree)
     # Cubic g: g(0) = value_0, g(T) = value_1, g''(0) = curv_0, g''(T) = curv_1, with the
     # spline basis phi(s) = (s^3 - s) / 6 (phi(0) = phi(1) = 0, phi'' = s).
     phi_0, phi_1 = ((1.0 - s) ** 3 - (1.0 - s)) / 6.0, (s**3 - s) / 6.0

@@ -21,13 +21,16 @@ from ilic.experiments import tt3000_paper
 from ilic.experiments.robustness import rig_measurement, rig_sensing
 from ilic.io.logs import TrialLog, read_feedforward, write_log
 from ilic.laws.eq16 import LearningLaw, ModelBasedGain
+from ilic.laws.norm_optimal import NormOptimalLaw
+from ilic.laws.pd_only import PDOnlyLaw
 from ilic.laws.plant_inversion import PlantInversionLaw
+from ilic.laws.tracking import TrackingLaw
 from ilic.learning import learn
 from ilic.sim.record import LOGGED_ARRAYS, TrialRecord
 from ilic.sim.trial import run_trial
 
 TRIALS = 3
-LAWS = ("constant", "model_based", "plant_inversion")
+LAWS = ("constant", "model_based", "plant_inversion", "norm_optimal", "tracking", "pd")
 TARGET = ["--Mm", "50,40,40", "--Cm", "200,200,200", "--Km", "800,1000,1000"]
 
 
@@ -47,11 +50,20 @@ def case(kind: str):
     elif kind == "model_based":
         law = LearningLaw(ModelBasedGain(setup.task, setup.impedance, None, 0.4))
         options = ["--gamma", "0.4"]
-    else:
+    elif kind == "plant_inversion":
         law = PlantInversionLaw.for_setup(setup, 0.5)
         gains = setup.gains
         options = ["--inversion", "0.5", "--Kp", matrix_text(gains.stiffness),
                    "--Kv", matrix_text(gains.damping)]  # fmt: skip
+    else:
+        law = {"norm_optimal": lambda: NormOptimalLaw.for_setup(setup),
+               "tracking": lambda: TrackingLaw.for_setup(setup, 0.8),
+               "pd": PDOnlyLaw}[kind]()  # fmt: skip
+        gains = setup.gains
+        options = ["--law", kind, "--Kp", matrix_text(gains.stiffness),
+                   "--Kv", matrix_text(gains.damping)]  # fmt: skip
+        if kind == "tracking":
+            options += ["--gamma", "0.8"]
     return setup, law, options
 
 
@@ -81,7 +93,8 @@ def test_the_learner_never_reads_the_true_state(kind) -> None:
     for k in range(TRIALS):
         np.testing.assert_array_equal(nan[k].m, plain[k].m)
         np.testing.assert_array_equal(nan[k].w_measured, plain[k].w_measured)
-    assert np.abs(plain[TRIALS - 1].m).max() > 0  # it did learn something
+    if kind != "pd":
+        assert np.abs(plain[TRIALS - 1].m).max() > 0  # it did learn something
     # and the sensors were on: ŵ is not the true w
     assert not np.allclose(plain[1].w_measured, plain[1].w, rtol=1e-3, atol=1e-6)
 
@@ -93,7 +106,7 @@ def test_in_simulator_learning_equals_learn_step_on_csv_logs(kind, tmp_path, cap
     history = learn(setup, law, TRIALS + 1, progress=False, measurement=measurement)
     state = tmp_path / "learner.npz"
     init = ["learn-init", *TARGET, *options, "--cutoff", "40,2,2", "--contact-threshold", "2",
-            "--filter-force", "--end-window", "3",
+            "--filter-force", "--end-window", "1.5,3,3", "--end-degree", "4,3,3",
             "--out", str(state)]  # fmt: skip
     assert main(init) == 0
     joints, axes = setup.robot.joint_names, setup.task.axis_names

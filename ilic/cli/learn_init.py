@@ -3,7 +3,7 @@
 Usage: ``ilic learn-init --from EXPERIMENT --out LEARNER.npz`` (or the setup's options
 instead of ``--from``). The state holds the robot, task, target impedance, reference and law,
 and how the learner reads a log: the off-line derivatives (``--differentiation``, ``--cutoff``
-per task axis, ``--end-window``), the force above which a sample is contact
+per task axis, ``--end-window``, ``--end-degree``), the force above which a sample is contact
 (``--contact-threshold``), the control delay the law leads by (``--delay``), how it identifies
 the surface (``--contact-stiffness``, ``--contact-normal``; ``--environment`` is the prior) and
 how it watches itself (``--no-safeguard``). With ``--from`` every one of these is the
@@ -67,9 +67,12 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--cutoff", default=None,
                         help="FFT cutoff [Hz], one or one per task axis (40,2,2) (default: the "
                         f"file's; else {DEFAULT_CUTOFF})")  # fmt: skip
-    parser.add_argument("--end-window", type=float, default=None,
-                        help="the FFT filter's end fits, in periods of the cutoff (default: the "
-                        "file's; else 1.5)")  # fmt: skip
+    parser.add_argument("--end-window", default=None,
+                        help="the FFT filter's end fits, in periods of the cutoff, one or one "
+                        "per task axis (default: the file's; else 1.5)")  # fmt: skip
+    parser.add_argument("--end-degree", default=None,
+                        help="the FFT filter's end fits' degree (2-6), one or one per task axis "
+                        "(default: the file's; else 4)")  # fmt: skip
     parser.add_argument("--delay", type=int, default=None,
                         help="the rig's control delay [samples]: the law leads by it (default: "
                         "the file's; else 0)")  # fmt: skip
@@ -248,10 +251,19 @@ def measurement_options(
         changes["contact_threshold"] = args.contact_threshold
     if args.filter_force is not None:
         changes["filter_force"] = args.filter_force
-    if args.end_window is not None:
-        if not args.end_window > 0:
-            raise BadInput(f"--end-window must be > 0, got {args.end_window}")
-        changes["end_window"] = args.end_window
+    for option, key, kind in (("--end-window", "end_window", float),
+                              ("--end-degree", "end_degree", int)):  # fmt: skip
+        text = getattr(args, key)
+        if text is None:
+            continue
+        try:
+            values = [kind(v) for v in text.split(",")]
+        except ValueError:
+            raise BadInput(f"{option}: cannot read {text!r} (one value, or one per axis)") from None
+        if len(values) not in (1, setup.task.dim):
+            raise BadInput(f"{option}: give one value or one per task axis ({setup.task.dim}), "
+                           f"got {len(values)}")  # fmt: skip
+        changes[key] = values[0] if len(values) == 1 else tuple(values)
     differentiation = changes.get("differentiation", base.differentiation)
     if differentiation == "fft" and changes.get("cutoff_hz", base.cutoff_hz) is None:
         changes["cutoff_hz"] = float(DEFAULT_CUTOFF)
@@ -262,6 +274,7 @@ def measurement_options(
             if getattr(base, key) != value:
                 option = {"cutoff_hz": "--cutoff", "contact_threshold": "--contact-threshold",
                           "filter_force": "--filter-force", "end_window": "--end-window",
+                          "end_degree": "--end-degree",
                           "differentiation": "--differentiation"}[key]  # fmt: skip
                 notes.append(f"{option} {value} overrides the file's {key} "
                              f"({getattr(base, key)})")  # fmt: skip

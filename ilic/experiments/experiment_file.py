@@ -205,7 +205,13 @@ SCHEMA: dict[str, Any] = {
         "derivative_cutoff": CUTOFFS,
         "contact_threshold": NUMBER,
         "filter_force": BOOLEAN,
-        "end_window": NUMBER,
+        "end_window": Key(
+            "a number, or a list of one per task axis", lambda v: _is_number(v) or _numbers(v)
+        ),
+        "end_degree": Key(
+            "an integer, or a list of one per task axis",
+            lambda v: _is_int(v) or (isinstance(v, list) and v and all(_is_int(d) for d in v)),
+        ),
         "contact_stiffness": Key(
             "a stiffness [N/m], 'estimate' or 'none'",
             lambda v: (_is_number(v) and v > 0) or v in ("estimate", "none"),
@@ -219,6 +225,7 @@ SCHEMA: dict[str, Any] = {
         "safeguard_patience": INTEGER,
         "safeguard_reduction": NUMBER,
         "safeguard_floor": NUMBER,
+        "safeguard_start": INTEGER,
     },
     "plant": {
         "scenario": _choice("ideal", "realistic"),
@@ -644,8 +651,18 @@ def _measurement(spec: ExperimentSpec, m: int):
     return Measurement(
         cutoff, differentiation, float(table.get("contact_threshold", 0.0)),
         filter_force=bool(table.get("filter_force", False)),
-        end_window=float(table.get("end_window", 1.5)),
+        end_window=_per_task_axis(spec, "learner.end_window", table.get("end_window", 1.5), m),
+        end_degree=_per_task_axis(spec, "learner.end_degree", table.get("end_degree", 4), m),
     )  # fmt: skip
+
+
+def _per_task_axis(spec: ExperimentSpec, key: str, value: Any, m: int) -> Any:
+    """One value, or a tuple of one per task axis (checked to have m)."""
+    if not isinstance(value, list):
+        return value
+    if len(value) != m:
+        raise spec.error(key, f"expected {m} values (one per task axis), got {len(value)}")
+    return tuple(value)
 
 
 def _identification(spec: ExperimentSpec, setup):
@@ -674,7 +691,7 @@ def _safeguard(spec: ExperimentSpec):
 
     table = spec.data["learner"]
     values = {key: table[f"safeguard_{key}"] for key in ("growth", "patience", "reduction",
-              "floor") if f"safeguard_{key}" in table}  # fmt: skip
+              "floor", "start") if f"safeguard_{key}" in table}  # fmt: skip
     return Safeguard(**values, enabled=bool(table.get("safeguard", True)))
 
 

@@ -32,11 +32,12 @@ FORCE_NOISE_STD = 0.5  # [N], Gaussian, on the contact axis (joint 1)
 #: at t = 0 and the contact onset; joints 2–3 (5·10⁻⁵ rad counts) move below 0.2 Hz
 RIG_DERIVATIVE_CUTOFF_HZ = (40.0, 2.0, 2.0)
 RIG_VELOCITY_CUTOFF_HZ = 30.0  # the PD loop's on-line velocity filter
-#: The FFT filter's end fits over 3 cutoff periods (0.075 s on joint 1, 1.5 s on joints 2–3),
-#: twice the default: the PD loop's quantisation chatter, far above the 2 Hz cutoff of joints
-#: 2–3, passes the shorter end fits into the last samples' ŵ and varies from trial to trial
-#: (docs/fft_derivatives.md, "Chatter at the ends").
-RIG_END_WINDOW = 3.0
+#: The FFT filter's end fits: joint 1 the default (quartics over 1.5 cutoff periods, 37 ms);
+#: joints 2–3, whose 2 Hz cutoff lies far below the PD loop's quantisation chatter, cubics over 3
+#: cutoff periods (1.5 s), which pass less of the chatter into the last samples' ŵ, where it
+#: varied 3× from trial to trial (docs/fft_derivatives.md, "Chatter at the ends").
+RIG_END_WINDOW = (1.5, 3.0, 3.0)
+RIG_END_DEGREE = (4, 3, 3)
 #: |F̂| above it is contact [N]: 4 standard deviations of the force noise (a false contact
 #: in about 6·10⁻⁵ of the free samples)
 RIG_CONTACT_THRESHOLD = 4 * FORCE_NOISE_STD
@@ -115,7 +116,7 @@ def rig_measurement(differentiation: str = "fft") -> Measurement:
     if differentiation != "fft":
         return Measurement(None, differentiation, RIG_CONTACT_THRESHOLD)  # type: ignore[arg-type]
     return Measurement(RIG_DERIVATIVE_CUTOFF_HZ, "fft", RIG_CONTACT_THRESHOLD, filter_force=True,
-                       end_window=RIG_END_WINDOW)  # fmt: skip
+                       end_window=RIG_END_WINDOW, end_degree=RIG_END_DEGREE)  # fmt: skip
 
 
 @dataclass(frozen=True)

@@ -196,8 +196,10 @@ def with_engine(experiment: Experiment, engine: str | MujocoEngine) -> Experimen
     setup = experiment.setup
     plant = setup.plant if setup.plant is not None else Plant(label="ideal")
     environment = setup.environment
-    if isinstance(spec, MujocoEngine) and isinstance(environment, CompliantSurface) and (
-        environment.hunt_crossley
+    if (
+        isinstance(spec, MujocoEngine)
+        and isinstance(environment, CompliantSurface)
+        and (environment.hunt_crossley)
     ):
         environment = replace(environment, hunt_crossley=False, damping=0.0)
     setup = replace(setup, plant=replace(plant, engine=spec), environment=environment)

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from ilic.errors import InputError
 from ilic.experiments.experiment import Experiment
 from ilic.io.history import History
 from ilic.sim.ideal_response import IdealResponse
@@ -97,7 +98,12 @@ def experiment_summary(
     for k, row in enumerate(summary["trials"]):
         row["null_space_deviation"] = float(null[k])
         row["contact_samples"] = int(history[k].contact.sum())
-    profile = eq17_profile(setup, eq17_gain(experiment.law))
+    try:
+        gain = eq17_gain(experiment.law)
+    except InputError:  # a law with no L of eq. 16 (norm-optimal, tracking, the PD loop)
+        summary["eq17"] = None
+        return summary
+    profile = eq17_profile(setup, gain)
     summary["eq17"] = {
         "task_space_max": float(profile.task_norm.max()),
         "joint_space_max": float(profile.norm.max()),

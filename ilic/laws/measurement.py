@@ -93,7 +93,8 @@ class Measurement:
     unused with ``"central"``). ``contact_threshold`` [N or N m]: a sample is in contact
     when |F̂| exceeds it; 0 suits an exact force, a noisy sensor needs a few of its
     standard deviations. ``filter_force`` low-passes F̂ like X̂ (FFT differentiation only).
-    ``end_window``: the FFT filter's end fits over ``end_window / cutoff`` seconds
+    ``end_window``, ``end_degree``: the FFT filter's end fits, polynomials of ``end_degree``
+    over ``end_window / cutoff`` seconds, one for every axis or one per task axis
     (:func:`ilic.signals.fft_derivatives`; docs/fft_derivatives.md).
     """
 
@@ -101,7 +102,8 @@ class Measurement:
     differentiation: Differentiation = "fft"
     contact_threshold: float = 0.0
     filter_force: bool = False
-    end_window: float = 1.5
+    end_window: float | tuple[float, ...] = 1.5
+    end_degree: int | tuple[int, ...] = 4
 
     def __post_init__(self) -> None:
         if self.differentiation not in DIFFERENTIATIONS:
@@ -130,7 +132,17 @@ class Measurement:
             raise InputError(f"filter_force must be True or False, got {self.filter_force!r}")
         if self.filter_force and self.differentiation != "fft":
             raise InputError("filter_force needs differentiation 'fft' (the filter it shares)")
-        object.__setattr__(self, "end_window", check.positive(self.end_window, "end_window"))
+        window, degree = self.end_window, self.end_degree
+        if isinstance(window, tuple | list):
+            window = tuple(check.positive(w, f"end_window[{j}]") for j, w in enumerate(window))
+        else:
+            window = check.positive(window, "end_window")
+        if isinstance(degree, tuple | list):
+            degree = tuple(check.integer(d, f"end_degree[{j}]", 2, 6) for j, d in enumerate(degree))
+        else:
+            degree = check.integer(degree, "end_degree", 2, 6)
+        object.__setattr__(self, "end_window", window)
+        object.__setattr__(self, "end_degree", degree)
 
     def cutoffs(self, axes: int) -> tuple[float, ...]:
         """The FFT cutoff of each of ``axes`` task axes [Hz]."""
@@ -162,10 +174,13 @@ class Measurement:
         if self.differentiation == "central":
             xd, xdd = central_differences(x, dt)
             return x, xd, xdd
-        cutoffs = self.cutoffs(x.shape[1])
-        if len(set(cutoffs)) == 1:
-            return fft_derivatives(x, dt, cutoffs[0], self.end_window)
-        columns = [fft_derivatives(x[:, j], dt, c, self.end_window) for j, c in enumerate(cutoffs)]
+        axes = x.shape[1]
+        windows = _per_axis(self.end_window, axes, "end_window")
+        degrees = _per_axis(self.end_degree, axes, "end_degree")
+        settings = list(zip(self.cutoffs(axes), windows, degrees, strict=True))
+        if len(set(settings)) == 1:
+            return fft_derivatives(x, dt, *settings[0])
+        columns = [fft_derivatives(x[:, j], dt, *setting) for j, setting in enumerate(settings)]
         x_f, xd, xdd = (np.column_stack(parts) for parts in zip(*columns, strict=True))
         return x_f, xd, xdd
 
@@ -214,8 +229,11 @@ class Measurement:
             "cutoff_hz": list(cutoff) if isinstance(cutoff, tuple) else cutoff,
             "contact_threshold": self.contact_threshold,
             "filter_force": self.filter_force,
-            "end_window": self.end_window,
-        }
+            "end_window": list(self.end_window) if isinstance(self.end_window, tuple)
+            else self.end_window,
+            "end_degree": list(self.end_degree) if isinstance(self.end_degree, tuple)
+            else self.end_degree,
+        }  # fmt: skip
 
     @classmethod
     def from_description(cls, spec: dict[str, Any]) -> Measurement:
@@ -226,8 +244,23 @@ class Measurement:
             spec.get("differentiation", "fft"),
             spec.get("contact_threshold", 0.0),
             bool(spec.get("filter_force", False)),
-            float(spec.get("end_window", 1.5)),
+            _tuple(spec.get("end_window", 1.5)),
+            _tuple(spec.get("end_degree", 4)),
         )
+
+
+def _per_axis(value: Any, axes: int, name: str) -> tuple:
+    """One value per task axis from one value or a tuple of them."""
+    if not isinstance(value, tuple):
+        return (value,) * axes
+    if len(value) != axes:
+        raise InputError(f"{name} has {len(value)} values, the task space {axes} axes")
+    return value
+
+
+def _tuple(value: Any) -> Any:
+    """A JSON list as a tuple (a per-axis setting), anything else as it is."""
+    return tuple(value) if isinstance(value, list) else value
 
 
 def positions_along(task: TaskSpace, q: np.ndarray) -> np.ndarray:

@@ -5,12 +5,14 @@ a surface the learner misidentifies, a law can converge for a few trials and the
 each trial k the learner compares what it measured with the earlier trials:
 
 - trial k **grows** where, on some task axis, its RMS ŵ exceeds ``growth`` times that axis'
-  smallest RMS ŵ of the earlier trials, or its peak |F̂| exceeds ``growth`` times the smallest
-  peak of the earlier trials that touched;
-- after ``patience`` growing trials in a row it **acts**: the next feedforward is built from the
-  best trial so far (the one with the smallest mean over the axes of RMS ŵ relative to trial
-  0's) instead of the last, and every later update is scaled by a learning rate α reduced by
-  ``reduction`` (never below ``floor``):
+  smallest RMS ŵ of the earlier trials. ŵ holds the force error (eq. 13), so a force that
+  drifts from F_e raises it; the peak |F̂| is recorded beside it but decides nothing, since
+  learning moves it towards F_e from above or below;
+- from trial ``start`` on (the first trials of ILC may rise on some axis while the others
+  fall), after ``patience`` growing trials in a row it **acts**: the next feedforward is built
+  from the best trial so far (the one with the smallest mean over the axes of RMS ŵ relative
+  to trial 0's) instead of the last, and every later update is scaled by a learning rate α
+  reduced by ``reduction`` (never below ``floor``):
 
       m_{k+1} = m_b + α (L_b − m_b),  α ← max(α · reduction, floor),
 
@@ -36,6 +38,7 @@ from ilic.errors import InputError
 #: The defaults (docs/safeguard.md: why these).
 GROWTH = 1.5
 PATIENCE = 2
+START = 3
 REDUCTION = 0.5
 FLOOR = 1.0 / 16.0
 
@@ -50,6 +53,7 @@ class Safeguard:
     reduction: float = REDUCTION
     floor: float = FLOOR
     enabled: bool = True
+    start: int = START
 
     def __post_init__(self) -> None:
         growth = check.scalar(self.growth, "safeguard growth")
@@ -67,6 +71,7 @@ class Safeguard:
         object.__setattr__(self, "floor", floor)
         if not isinstance(self.enabled, bool | np.bool_):
             raise InputError(f"safeguard enabled must be True or False, got {self.enabled!r}")
+        object.__setattr__(self, "start", check.integer(self.start, "safeguard start", 1))
 
     def step(
         self,
@@ -80,7 +85,7 @@ class Safeguard:
         m_{k+1}) and what the safeguard did (None: nothing); updates ``state``."""
         rms = np.asarray(rms, dtype=float)
         k = len(state.rms)
-        why = self._growing(state, rms, peak_force)
+        why = self._growing(state, rms) if k >= self.start else None
         state.streak = state.streak + 1 if why else 0
         action = None
         if (
@@ -112,8 +117,8 @@ class Safeguard:
             state.actions.append(action)
         return following, action
 
-    def _growing(self, state: SafeguardState, rms: np.ndarray, peak_force: float) -> str | None:
-        """Why trial k grows (None: it does not): the axis and factor, or the peak force."""
+    def _growing(self, state: SafeguardState, rms: np.ndarray) -> str | None:
+        """Why trial k grows (None: it does not): the axis and the factor."""
         if not state.rms:
             return None
         best = np.min(np.array(state.rms), axis=0)
@@ -122,14 +127,13 @@ class Safeguard:
         worst = int(np.argmax(ratio))
         if ratio[worst] > self.growth:
             return f"RMS ŵ on axis {worst} {ratio[worst]:.3g}x its best"
-        touched = [p for p in state.peaks if p > 0]
-        if touched and peak_force > self.growth * min(touched):
-            return f"peak |F| {peak_force / min(touched):.3g}x its smallest"
         return None
 
     def describe(self) -> dict[str, Any]:
-        return {"growth": self.growth, "patience": self.patience, "reduction": self.reduction,
-                "floor": self.floor, "enabled": bool(self.enabled)}  # fmt: skip
+        return {
+            "growth": self.growth, "patience": self.patience, "reduction": self.reduction,
+            "floor": self.floor, "enabled": bool(self.enabled), "start": self.start,
+        }  # fmt: skip
 
     @classmethod
     def from_description(cls, spec: dict[str, Any] | None) -> Safeguard:
@@ -137,7 +141,7 @@ class Safeguard:
             return cls()
         return cls(float(spec.get("growth", GROWTH)), int(spec.get("patience", PATIENCE)),
                    float(spec.get("reduction", REDUCTION)), float(spec.get("floor", FLOOR)),
-                   bool(spec.get("enabled", True)))  # fmt: skip
+                   bool(spec.get("enabled", True)), int(spec.get("start", START)))  # fmt: skip
 
 
 @dataclass
