@@ -15,6 +15,7 @@ from ilic.analysis.monotonic import monotonic_convergence
 from ilic.experiments import tt3000_paper
 from ilic.laws.eq16 import LearningLaw
 from ilic.laws.q_filter import QFilter
+from ilic.laws.safeguard import Safeguard
 from ilic.learning import learn
 from ilic.sim.setup import FeedbackGains
 
@@ -72,7 +73,7 @@ def test_predicts_decay_of_matched_design() -> None:
     law = LearningLaw(gain)
     report = monotonic_convergence(setup, law)
     assert report.holds and report.worst_factor < 0.6
-    history = learn(setup, law, 6, progress=False)
+    history = learn(setup, law, 6, progress=False, safeguard=Safeguard(enabled=False))
     # the factor bounds ‖w‖ per frequency, hence (Parseval) the trial's ℓ2 norm of w;
     # per-axis sup-norms can trade energy between coupled joints
     energy = np.sqrt((history.stacked("w") ** 2).sum(axis=(1, 2)))

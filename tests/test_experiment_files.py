@@ -109,7 +109,8 @@ def test_unknown_key_names_the_key_and_line() -> None:
     text = MINIMAL.replace('kind = "model_based"', 'kind = "model_based"\ngama = 0.5')
     assert error_of(text) == (
         "exp.toml, line 25: unknown key law.gama; keys of [law]: kind, gamma, L, q_cutoff, "
-        "q_order, lead"
+        "q_order, lead, regularization, null_space_weight, error_weight, change_weight, "
+        "size_weight"
     )
     assert error_of("colour = 1\n" + MINIMAL) == (
         "exp.toml, line 1: unknown key 'colour'; keys: name, notes, trials, robot, task, "
@@ -199,3 +200,10 @@ def test_the_documented_example_runs(tmp_path) -> None:
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert len(summary["trials"]) == 10 and summary["trials"][-1]["contact_samples"] > 0
     assert min(summary["rms_w_measured_reduction"]) >= 10.0
+
+
+def test_the_files_law_kinds_are_the_laws_specifications() -> None:
+    from ilic.experiments.experiment_file import LAW_KINDS
+    from ilic.laws import specs
+
+    assert set(LAW_KINDS) == set(specs.LAW_KINDS)

@@ -17,9 +17,8 @@ import pinocchio as pin
 import pytest
 
 import ilic
-from ilic.environments import CompliantSurface
 from ilic.errors import ExperimentFileError, InputError, MujocoError
-from ilic.experiments.experiment_file import bundled_experiment, load_experiment, parse_experiment
+from ilic.experiments.experiment_file import bundled_experiment, parse_experiment
 from ilic.experiments.scenarios import with_engine, with_scenario
 from ilic.experiments.source import load_source
 from ilic.sim import Plant

@@ -24,16 +24,17 @@ def fresh() -> dict[str, str]:
 
 
 @pytest.fixture(scope="module")
-def shown() -> dict[str, str]:
-    return report.sections_of(README.read_text())
+def shown() -> dict[str, tuple[Path, str]]:
+    return report.shown_sections(README.parent)
 
 
 @pytest.mark.parametrize("name", sorted(report.SECTIONS))
 def test_the_readme_table_is_what_a_fresh_run_gives(name, fresh, shown) -> None:
-    assert name in shown, f"README.md has no <!-- report:{name} --> section"
-    problems = report.differences(shown[name], fresh[name])
+    assert name in shown, f"no document has a <!-- report:{name} --> section"
+    where, text = shown[name]
+    problems = report.differences(text, fresh[name])
     assert not problems, (
-        f"README.md's {name} table is not what the code gives now (rerun "
+        f"{where.name}'s {name} table is not what the code gives now (rerun "
         f"python -m ilic.experiments.report): {problems[:5]}"
     )
 
@@ -51,12 +52,12 @@ def test_the_differences_are_caught() -> None:
 
 def test_realistic_tt3000_meets_its_claims(fresh) -> None:
     """On the realistic TT3000, 25 trials, the default law: RMS ŵ falls ≥ 10× on every joint
-    (README: 51×, 352×, 1409×), sup|X_e − X_k| ≥ 10× on joint 1 (README: 90×), the last
+    (README: 50×, 1143×, 2222×), sup|X_e − X_k| ≥ 10× on joint 1 (README: 90×), the last
     trial's peak force within 5 % of F_e's (README: 0.13 %)."""
     run = report.tt3000_run("plant_inversion", "realistic")
     seen = run.norms("w_measured", "rms")
     assert np.all(seen[0] / seen[-1] >= 10.0), seen[0] / seen[-1]
-    assert np.all(seen[0] / seen[-1] >= 0.5 * np.array([51.0, 352.0, 1409.0]))
+    assert np.all(seen[0] / seen[-1] >= 0.5 * np.array([50.0, 1143.0, 2222.0]))
     motion = run.norms("ideal_error", "sup")
     assert motion[0, 0] / motion[-1, 0] >= max(10.0, 0.5 * 90.0)
     assert abs(run.peak_force(-1) - run.ideal_peak_force) <= 0.05 * run.ideal_peak_force
@@ -101,3 +102,38 @@ def test_the_quickstart_snippet_runs(tmp_path, monkeypatch) -> None:
     assert snippet is not None
     code = snippet.group(1).replace("learn(25,", "learn(2,")  # two trials are enough here
     exec(compile(code, "README.md", "exec"), {})
+
+
+def test_learning_holds_on_surfaces_it_does_not_know(fresh) -> None:
+    """The README's table of unknown surfaces (MuJoCo's plant at μ = 0, 0.15, 0.3 and ilic's
+    realistic plant, the TT3000 and the Panda table, 40 trials): the last trial's peak force
+    within 5 % of F_e's (README: 0.2–0.5 %), sup|X_e − X_k| on the contact axis down at least
+    20× (README: 89–249×), k̂ within 20 % of the surface's in the last 10 trials (README: 0.9–6.6 %),
+    and after trial 5 no trial's RMS ŵ above twice the best before it (README: 1.2–1.5; the
+    target of 1.5 is discussed there)."""
+    from ilic.experiments.surfaces import surface_runs
+
+    runs = surface_runs()
+    assert len(runs) == 8
+    for run in runs:
+        where = f"{run.name} on {run.plant}"
+        assert abs(run.force_error()) < 0.05, where
+        assert run.motion[0] / run.motion[-1] >= 20, where
+        assert run.identified_deviation() < 0.2, where
+        assert run.growth()[1] < 2.0, where
+        assert all(source in ("identified", "kept") for source in run.sources[1:]), where
+
+
+def test_the_safeguard_stops_a_learning_rate_too_high(fresh) -> None:
+    """γ = 1.8 on the realistic TT3000: without the safeguard RMS ŵ on joint 1 grows (README:
+    73 → 1614 N); with it, it acts within the first trials, says what it did, and learning
+    converges (README: 1.61 N, the peak force F_e's)."""
+    from ilic.experiments.surfaces import high_rate_runs
+
+    off, on = high_rate_runs()
+    assert off.rms[-1, 0] > 5 * off.rms[0, 0] and not off.actions
+    assert on.rms[-1, 0] < on.rms[0, 0] / 10
+    assert abs(on.force_error()) < 0.05
+    first = on.actions[0]
+    assert first["trial"] <= 6 and "returned to trial" in first["action"]
+    assert "learning rate 1 -> 0.5" in first["action"] and "in 2 trials in a row" in first["reason"]

@@ -1,13 +1,13 @@
 """The README's tables of measured figures, written by this script from fresh runs.
 
-    python -m ilic.experiments.report [--readme README.md] [--check] [--figures DIR]
+    python -m ilic.experiments.report [--root .] [--check] [--only NAMES] [--figures DIR]
 
-Each table sits in the README between ``<!-- report:NAME -->`` and ``<!-- /report:NAME -->``;
-this module computes every one of them (:data:`SECTIONS`) and writes them there, or with
-``--check`` says which differ (exit 1). ``--figures`` also writes the README's figures of
-the realistic TT3000 run. tests/test_readme.py runs the sections afresh and checks that the
-README shows what they give (:func:`differences`: the same text, every number within the
-rounding of its last digit), so a claim cannot drift from the code.
+Each table sits in the README or a page of ``docs/`` between ``<!-- report:NAME -->`` and
+``<!-- /report:NAME -->``; this module computes every one of them (:data:`SECTIONS`) and
+writes them there, or with ``--check`` says which differ (exit 1). ``--figures`` also writes
+the README's figures of the realistic TT3000 run. tests/test_readme.py runs the sections
+afresh and checks that the documents show what they give (:func:`differences`: the same
+text, every number within a factor of two), so a claim cannot drift from the code.
 
 The sections (25 trials each, seeded: every run gives the same figures):
 
@@ -265,13 +265,39 @@ def compare_section() -> str:
     return comparison.markdown(timing=False) + "\n\n" + remark1(comparison) + "\n"
 
 
-#: Every README table this script writes: marker name → what computes it.
+def surfaces_section() -> str:
+    """Learning on surfaces the learner does not know: MuJoCo's and ilic's plants, surface
+    friction μ = 0, 0.15, 0.3 (:mod:`ilic.experiments.surfaces`)."""
+    from ilic.experiments.surfaces import surfaces_table
+
+    return surfaces_table()
+
+
+def safeguard_section() -> str:
+    """The safeguard on a learning rate too high (:mod:`ilic.experiments.surfaces`)."""
+    from ilic.experiments.surfaces import safeguard_table
+
+    return safeguard_table()
+
+
+def end_fits_section() -> str:
+    """The rig's FFT end fits compared (docs/fft_derivatives.md)."""
+    from ilic.experiments.surfaces import end_fit_table
+
+    return end_fit_table()
+
+
+#: Every table this script writes: marker name → what computes it. A marker may sit in the
+#: README or in any page of docs/ (:data:`DOCUMENTS`).
 SECTIONS: dict[str, Callable[[], str]] = {
     "tt3000": tt3000_section,
     "tt3000_ideal": tt3000_ideal_section,
     "cartesian": cartesian_section,
     "rig_sensing": rig_sensing_section,
     "compare": compare_section,
+    "surfaces": surfaces_section,
+    "safeguard": safeguard_section,
+    "end_fits": end_fits_section,
 }
 
 
@@ -286,8 +312,24 @@ MARKER = re.compile(r"(<!-- report:(\w+) -->\n)(.*?)(<!-- /report:\2 -->)", re.S
 
 
 def sections_of(text: str) -> dict[str, str]:
-    """The README's sections by name."""
+    """A document's sections by name."""
     return {m.group(2): m.group(3) for m in MARKER.finditer(text)}
+
+
+def documents(root: str | Path) -> list[Path]:
+    """The documents that hold tables of this script: the README and the pages of docs/."""
+    root = Path(root)
+    return [root / "README.md", *sorted((root / "docs").glob("*.md"))]
+
+
+def shown_sections(root: str | Path) -> dict[str, tuple[Path, str]]:
+    """Every section shown in the documents under ``root``: name → (document, text)."""
+    shown: dict[str, tuple[Path, str]] = {}
+    for path in documents(root):
+        if path.is_file():
+            for name, body in sections_of(path.read_text()).items():
+                shown[name] = (path, body)
+    return shown
 
 
 def with_sections(text: str, tables: dict[str, str]) -> str:
@@ -368,33 +410,38 @@ def write_figures(directory: str | Path) -> list[Path]:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m ilic.experiments.report",
                                      description=__doc__.splitlines()[0])  # fmt: skip
-    parser.add_argument("--readme", default="README.md", help="the README to write or check")
+    parser.add_argument("--root", default=".", help="the repository: README.md and docs/")
     parser.add_argument("--check", action="store_true", help="only say which tables differ")
     parser.add_argument("--only", help="comma-separated sections (default: all)")
     parser.add_argument("--figures", help="also write the realistic TT3000's figures here")
     args = parser.parse_args(argv)
-    path = Path(args.readme)
-    text = path.read_text()
     names = args.only.split(",") if args.only else list(SECTIONS)
     unknown = [n for n in names if n not in SECTIONS]
     if unknown:
         print(f"unknown section {', '.join(unknown)}; sections: {', '.join(SECTIONS)}",
               file=sys.stderr)  # fmt: skip
         return 2
+    shown = shown_sections(args.root)
+    missing = [n for n in names if n not in shown]
+    if missing:
+        print(f"no document under {args.root} has the section {', '.join(missing)}",
+              file=sys.stderr)  # fmt: skip
+        return 2
     tables = render(names)
     if args.check:
-        shown = sections_of(text)
-        bad = {n: differences(shown.get(n, ""), t) for n, t in tables.items()}
+        bad = {n: differences(shown[n][1], t) for n, t in tables.items()}
         for name, problems in bad.items():
             for problem in problems:
-                print(f"{name}: {problem}")
+                print(f"{name} ({shown[name][0]}): {problem}")
         return 1 if any(bad.values()) else 0
     from ilic.io.files import write_text_atomically
 
-    write_text_atomically(path, with_sections(text, tables))
+    for path in {shown[n][0] for n in names}:
+        mine = {n: t for n, t in tables.items() if shown[n][0] == path}
+        write_text_atomically(path, with_sections(path.read_text(), mine))
     if args.figures:
         write_figures(args.figures)
-    print(f"wrote {', '.join(names)} in {path}")
+    print(f"wrote {', '.join(names)} in {', '.join(sorted({str(shown[n][0]) for n in names}))}")
     return 0
 
 
