@@ -33,7 +33,7 @@ def design_note_case():
     )
     mass = setup.robot.mass_matrix(setup.joint_samples.position[1800])
     law = LearningLaw(0.5 * np.diag(np.diag(mass)) @ np.linalg.inv(setup.impedance.inertia))
-    return setup, law, learn(setup, law, 9, progress=False)
+    return setup, law, learn(setup, law, 9, progress=False, safeguard=Safeguard(enabled=False))
 
 
 def test_linearisation_reproduces_the_simulator(design_note_case) -> None:

@@ -603,8 +603,7 @@ def norm_optimal_checks(trials: int = 8, panda_trials: int = 5) -> NormOptimalCh
     from ilic.experiments.scenarios import with_scenario
     from ilic.experiments.tt3000 import tt3000_paper
     from ilic.io.logs import TrialLog
-    from ilic.laws.norm_optimal import estimate_contact_friction, estimate_surface_stiffness
-    from ilic.laws.plant_inversion import estimate_contact_stiffness
+    from ilic.laws.norm_optimal import estimate_contact_friction
     from ilic.learner import Learner
 
     tt3000 = tt3000_paper().setup
@@ -614,17 +613,28 @@ def norm_optimal_checks(trials: int = 8, panda_trials: int = 5) -> NormOptimalCh
     law = NormOptimalLaw.for_setup(setup, delay_samples=delay)
     learner = Learner.for_setup(setup, law, panda.measurement)
     trial = learner.measure(TrialLog.from_record(run_trial(setup)))
-    tilted = estimate_contact_stiffness(trial.x, trial.force, trial.contact)
-    surface = estimate_surface_stiffness(trial.x, trial.force, trial.contact)
+    tilted = _along_the_force(trial.x, trial.force, trial.contact)
+    surface = trial.surface.matrix()  # the learner's identification
     friction = estimate_contact_friction(trial.xd, trial.force, trial.contact, surface)[0]
     runs = []
     for chosen in (law, replace(law, sliding_speed=1e9)):  # no sample slides: μ̂ = 0
         run = learn(setup, chosen, panda_trials, progress=False, measurement=panda.measurement)
         runs.append(run.error_norms("w_measured", "rms")[:, 2])
     return NormOptimalChecks(
-        history.error_norms("w_measured", "rms"), float(np.linalg.eigvalsh(tilted)[-1]),
+        history.error_norms("w_measured", "rms"), tilted,
         float(np.linalg.eigvalsh(surface)[-1]), friction, *runs,
     )  # fmt: skip
+
+
+def _along_the_force(x: np.ndarray, force: np.ndarray, contact: np.ndarray) -> float:
+    """k [N/m] of the naive estimate: the slope of n·F on n·X along the force's principal
+    direction n over the contact samples, which friction tilts (the estimate the learner's
+    identification replaced, docs/surface_identification.md)."""
+    rows = np.asarray(contact, dtype=bool)
+    normal = np.linalg.svd(force[rows], full_matrices=False)[2][0]
+    along_force, along_x = force[rows] @ normal, x[rows] @ normal
+    design = np.column_stack([np.ones(len(along_x)), -along_x])
+    return abs(float(np.linalg.lstsq(design, along_force, rcond=None)[0][1]))
 
 
 def _span(values: list[float]) -> str:

@@ -172,14 +172,14 @@ def surface_runs() -> tuple[SurfaceRun, ...]:
 
 
 def _number(value: float, digits: int = 3) -> str:
-    from ilic.experiments.report import number
+    from ilic.experiments.figures import number
 
     return number(value, digits)
 
 
 def surfaces_table(runs: Sequence[SurfaceRun] | None = None) -> str:
     """The README's table of unknown surfaces (module docstring)."""
-    from ilic.experiments.report import times
+    from ilic.experiments.figures import times
 
     runs = surface_runs() if runs is None else runs
     lines = [

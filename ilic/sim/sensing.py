@@ -102,6 +102,10 @@ class EncoderQuantizer:
                 f"q must have shape ({n},) or (..., {n}) (one entry per joint), got shape "
                 f"{positions.shape}"
             )
+        return self.quantize(positions)
+
+    def quantize(self, positions: np.ndarray) -> np.ndarray:
+        """:meth:`measure` without its checks, for a trial loop's own finite state (n,)."""
         res = self.resolution
         counts = np.floor(positions / res)
         # Make the result the largest computed multiple counts * res that is <= q, so

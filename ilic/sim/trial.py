@@ -114,7 +114,7 @@ def reference_trial(setup: Setup, inputs: TrialInputs, trial: int) -> TrialRecor
         if encoders is None:
             u = kv @ (joint.velocity[i] - v) + kp @ (joint.position[i] - q) + m_k[i]
         else:  # the controller sees only quantised positions and its velocity estimate
-            q_seen = encoders.measure(q)
+            q_seen = encoders.quantize(q)
             v_seen = online.update(q_seen) if i else online.estimate
             u = kv @ (joint.velocity[i] - v_seen) + kp @ (joint.position[i] - q_seen) + m_k[i]
         out["u"][i] = u

@@ -66,7 +66,7 @@ def mujoco_trial(setup: Setup, inputs: TrialInputs, trial: int) -> TrialRecord:
         if encoders is None:
             u = feed[i] - kv @ v - kp @ q
         else:  # the controller sees only quantised positions and its velocity estimate
-            q_seen = encoders.measure(q)
+            q_seen = encoders.quantize(q)
             v_seen = online.update(q_seen) if i else online.estimate
             u = feed[i] - kv @ v_seen - kp @ q_seen
         commands[i] = u
@@ -107,7 +107,9 @@ class ContactForce:
         self.jacobian = np.zeros((3, arm.model.nv))
         self.body = int(arm.model.geom_bodyid[arm.contact_geoms[0]]) if arm.contact_geoms else 0
         self.joint_space = isinstance(setup.task, JointSpace)
-        self.rows = arm.dof[list(setup.task.axes)] if self.joint_space else None
+        rows = arm.dof[list(setup.task.axes)] if self.joint_space else np.zeros(0, int)
+        contiguous = len(rows) and np.array_equal(rows, np.arange(rows[0], rows[0] + len(rows)))
+        self.rows = slice(int(rows[0]), int(rows[0]) + len(rows)) if contiguous else rows
         self.dim = setup.task.dim
 
     def __call__(self, data: Any, q: np.ndarray) -> np.ndarray:
