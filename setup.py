@@ -128,6 +128,7 @@ dependencies = [
     "dask[distributed]>=2026.11",
     "pyarrow>=26.0",
     "mujoco>=4.2",
+    "qpsolvers[clarabel,osqp]>=4.13",
 ]
 
 setup(

@@ -59,6 +59,15 @@ class MujocoError(IlicError):
     a contact frame without geometry, a surface or a plant difference it cannot express."""
 
 
+class LimitError(IlicError):
+    """The predicted trial would cross a limit the arm tolerates (effort, torque rate, contact
+    force, joint range, feedforward step): the feedforward is not handed over. The command line
+    exits 1 (a check fails). ``history``: the finished trials, where :func:`ilic.learn` stopped
+    (None elsewhere)."""
+
+    history: object = None
+
+
 class HistoryError(IlicError):
     """A learning history file is missing, truncated, or does not match the setup."""
 

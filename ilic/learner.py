@@ -37,17 +37,21 @@ from typing import Any
 import numpy as np
 
 from ilic import _validation as check
-from ilic.errors import DivergenceError, HistoryError, InputError, LogError
+from ilic.environments.compliant_surface import CompliantSurface
+from ilic.errors import DivergenceError, HistoryError, InputError, LimitError, LogError
 from ilic.impedance import ErrorForm, TargetImpedance
 from ilic.io import strict_json
 from ilic.io.logs import TrialLog
 from ilic.io.npz import load_npz_with_info, save_npz_atomically
 from ilic.laws.base import UpdateLaw
+from ilic.laws.constraints import ConstrainedUpdate, keep_limits
 from ilic.laws.measurement import MeasuredTrial, Measurement
+from ilic.laws.prediction import NominalLoop
 from ilic.laws.q_filter import QFilter
 from ilic.laws.safeguard import Safeguard, SafeguardState
 from ilic.laws.specs import LAW_KINDS, law_from_spec
 from ilic.laws.surface_identification import SurfaceEstimate, SurfaceIdentification
+from ilic.limits import Limits
 from ilic.robot import RobotModel, load_robot
 from ilic.sim.setup import SampledReference, Setup
 from ilic.tasks.base import TaskSpace
@@ -84,6 +88,7 @@ class LearningStep:
     measured: MeasuredTrial
     feedforward: np.ndarray  # m_{k+1} (N, n)
     review: dict[str, Any] = field(default_factory=dict)
+    stopped: LimitError | None = None  # the predicted trial k + 1 crosses a limit
 
     @property
     def action(self) -> dict[str, Any] | None:
@@ -108,6 +113,9 @@ class Learner:
     desired_force: np.ndarray | None = None
     identification: SurfaceIdentification = field(default_factory=SurfaceIdentification)
     safeguard: Safeguard = field(default_factory=Safeguard)
+    limits: Limits | None = None
+    nominal: NominalLoop | None = None
+    override_limits: bool = False
 
     def __post_init__(self) -> None:
         time = check.finite_array(self.time, "time")
@@ -129,6 +137,14 @@ class Learner:
                        "an ilic SurfaceIdentification")  # fmt: skip
         self.identification.check_task(self.task)
         check.instance(self.safeguard, Safeguard, "safeguard", "an ilic Safeguard")
+        if self.limits is not None:
+            check.instance(self.limits, Limits, "limits", "an ilic Limits")
+            if self.limits.active and self.nominal is None:
+                raise InputError(
+                    "limits need the rig's loop to predict a trial (the PD gains K_p, K_v and "
+                    "the joint reference: learn-init --from, or --Kp and --Kv)"
+                )
+            self.limits.resolve(self.task.robot)  # bad limits fail now, not after a trial
 
     @classmethod
     def for_setup(
@@ -138,11 +154,21 @@ class Learner:
         measurement: Measurement | None = None,
         identification: SurfaceIdentification | None = None,
         safeguard: Safeguard | None = None,
+        limits: Limits | None = None,
     ) -> Learner:
         """The learner of a setup's nominal task, target, reference and error form;
         ``measurement`` defaults to :func:`default_measurement`, ``identification`` to an
         estimate along a normal found from the force, ``safeguard`` to the defaults of
-        :mod:`ilic.laws.safeguard`."""
+        :mod:`ilic.laws.safeguard`; ``limits`` (docs/limits.md) are kept on the setup's nominal
+        loop, led by the law's delay."""
+        identification = SurfaceIdentification() if identification is None else identification
+        surface = setup.environment
+        keeps = limits is not None and limits.active
+        if keeps and isinstance(surface, CompliantSurface) and identification.prior(
+            setup.task) is None and identification.mode == "estimate":  # fmt: skip
+            # the first trial's prediction needs a surface: the experiment's, refined by the log
+            identification = replace(identification, stiffness=surface.stiffness,
+                                     normal=surface.normal, offset=surface.offset)  # fmt: skip
         return cls(
             setup.task,
             setup.impedance,
@@ -153,12 +179,16 @@ class Learner:
             else measurement,
             setup.error_form,
             setup.desired_force,
-            SurfaceIdentification() if identification is None else identification,
+            identification,
             Safeguard() if safeguard is None else safeguard,
+            limits,
+            NominalLoop.for_setup(setup, int(getattr(law, "delay_samples", 0)))
+            if limits is not None and limits.active else None,
         )  # fmt: skip
 
     @property
     def sampling_rate(self) -> float:
+        """f_s [Hz], the learner's grid's."""
         return 1.0 / float(self.time[1] - self.time[0])
 
     def measure(
@@ -216,6 +246,14 @@ class Learner:
         rate = memory.safeguard.rate
         following, action = self.safeguard.step(memory.safeguard, rms, peak, measured.m, proposed)
         memory.surface = measured.surface
+        kept, stopped, limits = None, None, None
+        if self.keeps_limits:
+            try:
+                kept = self.keep_limits(following, measured.m, measured.surface, measured,
+                                        trial + 1)  # fmt: skip
+                following, limits = kept.feedforward, kept.to_dict()
+            except LimitError as error:
+                stopped, limits = error, {"stopped": str(error)}
         review = {
             "trial": trial,
             "rms_w": rms.tolist(),
@@ -225,16 +263,66 @@ class Learner:
             "surface": None if measured.surface is None else measured.surface.to_dict(),
             "rate": rate if action is None else action["rate"],
             "safeguard": action,
+            "limits": limits,
         }
-        return LearningStep(measured, following, review)
+        return LearningStep(measured, following, review, stopped)
+
+    @property
+    def keeps_limits(self) -> bool:
+        """Whether the learner keeps limits (docs/limits.md)."""
+        return self.limits is not None and self.limits.active and self.nominal is not None
+
+    def keep_limits(
+        self,
+        proposed: np.ndarray,
+        applied: np.ndarray | None,
+        surface: SurfaceEstimate | None,
+        measured: MeasuredTrial | None = None,
+        following_trial: int = 0,
+        plan: bool | None = None,
+    ) -> ConstrainedUpdate:
+        """m_{k+1} kept within the limits (:func:`ilic.laws.constraints.keep_limits`; in the
+        ``check`` mode only checked) for trial ``following_trial``; a prediction that still
+        crosses one is a LimitError naming it, unless ``override_limits``. ``plan`` (None: as
+        the mode says) forces planning on or off."""
+        from ilic.laws.norm_optimal import NormOptimalLaw
+
+        assert self.limits is not None and self.nominal is not None
+        resolved = self.limits.resolve(self.task.robot)
+        law = self.law if isinstance(self.law, NormOptimalLaw) else None
+        planning = self.limits.mode == "keep" if plan is None else plan
+        try:
+            kept = keep_limits(self.nominal, resolved, proposed, applied, surface, measured, law,
+                               plan=planning)  # fmt: skip
+        except LimitError as error:  # no plan keeps them
+            if not self.override_limits:
+                raise LimitError(f"the predicted trial {following_trial}: {error}") from None
+            kept = keep_limits(self.nominal, resolved, proposed, applied, surface, measured,
+                               plan=False)  # fmt: skip
+        if kept.crossings and not self.override_limits:
+            first = kept.crossings[0]
+            raise LimitError(
+                f"the predicted trial {following_trial} crosses a limit: {first.text()}"
+                + (f" (and {len(kept.crossings) - 1} more)" if len(kept.crossings) > 1 else "")
+                + "; the feedforward is not handed over (override: --override-limits)"
+            )
+        return kept
+
+    def first_feedforward(self, m0: np.ndarray | None = None) -> tuple[np.ndarray, Any]:
+        """m_0, the first trial's feedforward, kept within the limits on the model's prediction
+        with the identification's prior surface, in either mode (no law has spoken yet):
+        (m_0, the constrained update or None)."""
+        count, n = len(self.time), self.task.robot.nv
+        start = np.zeros((count, n)) if m0 is None else np.asarray(m0, dtype=float)
+        if not self.keeps_limits:
+            return start, None
+        kept = self.keep_limits(start, None, self.identification.prior(self.task), plan=True)
+        return kept.feedforward, kept
 
     def peak_force(self, force: np.ndarray) -> float:
         """The peak |F̂| [N] over the trial, on the task's translational axes (all axes where
         it has none): the force a sensor's overload limit sees."""
-        axes = [j for j, unit in enumerate(self.task.units) if unit == "m"] or list(
-            range(self.task.dim)
-        )
-        return float(np.linalg.norm(np.asarray(force)[:, axes], axis=1).max(initial=0.0))
+        return float(self.task.force_magnitude(force).max(initial=0.0))
 
     def describe(self) -> dict[str, Any]:
         """JSON-serialisable description for a history's metadata."""
@@ -243,6 +331,7 @@ class Learner:
             "error_form": self.error_form,
             "identification": self.identification.describe(),
             "safeguard": self.safeguard.describe(),
+            "limits": None if self.limits is None else self.limits.describe(),
         }
 
 
@@ -264,14 +353,18 @@ class LearnerState:
         norms: dict[str, list] | None = None,
         logs: list[dict[str, Any]] | None = None,
         memory: LearnerMemory | None = None,
+        joint_reference: np.ndarray | None = None,
     ) -> None:
         self.robot, self.learner, self.law_spec = robot, learner, law_spec
+        # a rig whose controller adds g(q) itself (docs/rigs.md): its logs' m and u are
+        # without g(q̂), and it runs m − g(q_d); None: the rig runs m as it is
+        self.joint_reference = joint_reference
         count, n = len(learner.time), robot.nv
         self.feedforward = np.zeros((count, n)) if feedforward is None else feedforward
         self.norms = norms or {"sup_w": [], "rms_w": [], "sup_reference_error": []}
         trials = len(self.norms["sup_w"])
         for key in ("contact_samples", "applied_feedforward_error", "peak_force", "surface",
-                    "rate", "safeguard"):  # fmt: skip
+                    "rate", "safeguard", "limits"):  # fmt: skip
             self.norms.setdefault(key, [None] * trials)
         self.logs = logs if logs is not None else [None] * trials
         self.memory = LearnerMemory() if memory is None else memory
@@ -285,13 +378,36 @@ class LearnerState:
         measurement: Measurement,
         identification: SurfaceIdentification | None = None,
         safeguard: Safeguard | None = None,
+        limits: Limits | None = None,
+        gravity_compensated: bool = False,
     ) -> LearnerState:
         """A new state for a setup's nominal robot, task, target and reference; the law by
         ``law_spec`` (:func:`ilic.laws.specs.law_from_spec`), the measurement, how it
-        identifies the surface and how it watches itself."""
+        identifies the surface, how it watches itself and the limits it keeps (on the setup's
+        nominal loop: its PD gains and joint reference); ``gravity_compensated``: the rig's
+        controller adds g(q) itself (docs/rigs.md)."""
         law = law_from_spec(law_spec, setup.robot, setup.task, setup.impedance)
-        learner = Learner.for_setup(setup, law, measurement, identification, safeguard)
-        return cls(setup.robot, learner, dict(law_spec))
+        learner = Learner.for_setup(setup, law, measurement, identification, safeguard, limits)
+        joint_reference = setup.joint_samples.position.copy() if gravity_compensated else None
+        return cls(setup.robot, learner, dict(law_spec), joint_reference=joint_reference)
+
+    @property
+    def gravity_compensated(self) -> bool:
+        """Whether the rig's controller adds g(q) itself (docs/rigs.md)."""
+        return self.joint_reference is not None
+
+    def rig_feedforward(self, m: np.ndarray) -> np.ndarray:
+        """What the rig runs for m: m − g(q_d) where its controller adds g(q), else m."""
+        if self.joint_reference is None:
+            return m
+        return m - np.array([self.robot.gravity(q) for q in self.joint_reference])
+
+    def _full_log(self, log: TrialLog) -> TrialLog:
+        """A gravity-compensated rig's log with g(q̂) added back to its m (and u)."""
+        if self.joint_reference is None:
+            return log
+        gravity = np.array([self.robot.gravity(q) for q in log.q])
+        return replace(log, m=log.m + gravity, u=None if log.u is None else log.u + gravity)
 
     @property
     def task(self) -> TaskSpace:
@@ -336,6 +452,9 @@ class LearnerState:
         digest = log.digest()
         self._check_range(log)
         memory = copy.deepcopy(self.memory)  # the state changes only if the step succeeds
+        written = self.rig_feedforward(self.feedforward)  # what the rig was given
+        logged_m = log.m
+        log = self._full_log(log)
         try:
             with np.errstate(over="raise", invalid="raise"):
                 step = self.learner.step(log, memory, resample=resample)
@@ -344,6 +463,8 @@ class LearnerState:
                 f"the update overflows ({e}): the log's values are out of range (largest |q| "
                 f"{np.abs(log.q).max():.3g}, |F| {np.abs(log.force).max():.3g})"
             ) from e
+        if step.stopped is not None and not self.learner.override_limits:
+            raise step.stopped  # nothing changes: the feedforward is not handed over
         measured = step.measured
         w = measured.w
         if not np.all(np.isfinite(w)):
@@ -358,11 +479,12 @@ class LearnerState:
             np.abs(self.learner.reference.position - measured.x).max(axis=0).tolist()
         )
         self.norms["contact_samples"].append(int(measured.contact.sum()))
-        self.norms["applied_feedforward_error"].append(
-            float(np.abs(measured.m - self.feedforward).max())
-        )
+        applied = measured.m - self.feedforward
+        if self.joint_reference is not None and logged_m.shape == written.shape:
+            applied = logged_m - written  # in the rig's terms, as it logged and ran them
+        self.norms["applied_feedforward_error"].append(float(np.abs(applied).max()))
         review = step.review
-        for key in ("peak_force", "surface", "rate", "safeguard"):
+        for key in ("peak_force", "surface", "rate", "safeguard", "limits"):
             self.norms[key].append(review[key])
         self.logs.append({"sha256": digest, "source": source})
         self.feedforward = step.feedforward
@@ -408,6 +530,9 @@ class LearnerState:
             "measurement": learner.measurement.describe(),
             "identification": learner.identification.describe(),
             "safeguard": learner.safeguard.describe(),
+            "limits": None if learner.limits is None else learner.limits.describe(),
+            "nominal": None if learner.nominal is None else learner.nominal.describe(),
+            "gravity_compensated": self.gravity_compensated,
             "memory": {
                 "surface": None if self.memory.surface is None else self.memory.surface.to_dict(),
                 "safeguard": self.memory.safeguard.to_dict(),
@@ -427,6 +552,10 @@ class LearnerState:
         }
         if learner.desired_force is not None:
             arrays["desired_force"] = learner.desired_force
+        if learner.nominal is not None:
+            arrays.update(learner.nominal.arrays())
+        if self.joint_reference is not None:
+            arrays["joint_reference"] = self.joint_reference
         arrays.update(self.memory.safeguard.arrays())
         return save_npz_atomically(path, arrays)
 
@@ -464,13 +593,18 @@ class LearnerState:
             law = law_from_spec(spec, robot, task, impedance)
             identification = SurfaceIdentification.from_description(info.get("identification"))
             safeguard = Safeguard.from_description(info.get("safeguard"))
-        except InputError as e:
+            limits = Limits.from_description(info.get("limits"))
+            nominal = None
+            if info.get("nominal") is not None:
+                nominal = NominalLoop.from_description(robot, task, impedance, arrays["time"],
+                                                       info["nominal"], arrays)  # fmt: skip
+            learner = Learner(
+                task, impedance, reference, arrays["time"], law, measurement,
+                info.get("error_form", "eq13"), arrays.get("desired_force"), identification,
+                safeguard, limits, nominal,
+            )  # fmt: skip
+        except (InputError, KeyError, ValueError) as e:
             raise HistoryError(f"{path}: its law or learner settings do not build: {e}") from e
-        learner = Learner(
-            task, impedance, reference, arrays["time"], law, measurement,
-            info.get("error_form", "eq13"), arrays.get("desired_force"), identification,
-            safeguard,
-        )  # fmt: skip
         kept = info.get("memory") or {}
         surface = kept.get("surface")
         memory = LearnerMemory(
@@ -479,8 +613,16 @@ class LearnerState:
         )
         if not kept:  # an older state: the safeguard learns the trials' figures from its norms
             memory.safeguard.rms = [list(r) for r in info["norms"]["rms_w"]]
+        joint_reference = None
+        if info.get("gravity_compensated"):
+            joint_reference = arrays.get("joint_reference")
+            if joint_reference is None or joint_reference.shape != arrays["feedforward"].shape:
+                raise HistoryError(
+                    f"{path} is a damaged learner state: a gravity-compensated rig's "
+                    "joint_reference is missing or of the wrong shape"
+                )
         return cls(robot, learner, spec, arrays["feedforward"], info["norms"], info.get("logs"),
-                   memory)  # fmt: skip
+                   memory, joint_reference)  # fmt: skip
 
     def check_matches(self, robot_name: str | None = None, task: str | None = None) -> None:
         """Raise if the state belongs to another robot or task."""

@@ -28,7 +28,8 @@ from ilic.laws.base import UpdateLaw, warn_on_mismatch
 from ilic.laws.measurement import Measurement
 from ilic.laws.safeguard import Safeguard
 from ilic.laws.surface_identification import SurfaceIdentification
-from ilic.learner import Learner, LearnerMemory
+from ilic.learner import Learner, LearnerMemory, LearningStep
+from ilic.limits import Limits
 from ilic.sim.batch import run_each
 from ilic.sim.record import TrialRecord
 from ilic.sim.setup import Setup
@@ -166,6 +167,7 @@ def learn(
     precision: Precision = "double",
     identification: SurfaceIdentification | None = None,
     safeguard: Safeguard | None = None,
+    limits: Limits | None = None,
 ) -> History:
     """Run ``trials`` trials, updating m by eq. 16 after each; m_0 = ``feedforward`` (default 0).
 
@@ -177,7 +179,9 @@ def learn(
     true state, as ``w_measured`` the ŵ the learner computed, and in
     ``metadata["learning"]`` each trial's review (RMS and sup ŵ, the peak force, the surface
     identified, the learning rate, what the safeguard did: a :class:`SafeguardWarning` says
-    so when it acts).
+    so when it acts). With ``limits`` (docs/limits.md) every feedforward, m_0 included, is
+    kept within them on the predicted trial, and a prediction that would still cross one stops
+    the run before that trial with a :class:`ilic.errors.LimitError` (the finished trials kept).
 
     With ``path`` (a history directory; see :class:`ilic.io.history.History`) each finished
     trial is saved as the run goes (:class:`ilic.io.history.Checkpoints`), ``precision``
@@ -202,7 +206,7 @@ def learn(
         check_save_target(path)
     runner = trial_runner or (lambda s, m, k: run_trial(s, m, trial=k))
     warn_on_mismatch(setup, law)
-    learner = Learner.for_setup(setup, law, measurement, identification, safeguard)
+    learner = Learner.for_setup(setup, law, measurement, identification, safeguard, limits)
     if history is None:
         history = new_history(setup, law, _ideal(setup) if path is not None else None)
     else:
@@ -214,10 +218,12 @@ def learn(
         for record in history.trials:
             m_k = learner.step(TrialLog.from_record(record), memory).feedforward
         del reviews[len(history) :]
-    elif feedforward is None:
-        m_k = np.zeros((setup.settings.samples, setup.robot.nv))
     else:
-        m_k = check.samples(feedforward, setup.settings.samples, setup.robot.nv, "feedforward")
+        start = None if feedforward is None else check.samples(
+            feedforward, setup.settings.samples, setup.robot.nv, "feedforward")  # fmt: skip
+        m_k, first = learner.first_feedforward(start)
+        if first is not None:
+            history.metadata["first_feedforward"] = first.to_dict()
     history.failure = None  # a continuation starts afresh
     start = len(history)
     checkpoints = None if path is None else Checkpoints([path], precision=precision)
@@ -237,10 +243,15 @@ def learn(
                 step = learner.decide(measured, memory)
                 reviews.append(step.review)
                 _warn_on_action(step.action)
+                if step.stopped is not None:  # trial k + 1 would cross a limit: it does not run
+                    history.failure = f"before trial {k + 1}: {step.stopped}"
                 if checkpoints is not None:
                     checkpoints.after_trial([history])
                 if on_trial is not None:
                     on_trial(history)
+                if step.stopped is not None:
+                    step.stopped.history = history
+                    raise step.stopped
                 m_k = step.feedforward
                 if bar is not None:
                     bar.set_postfix_str(_postfix(record), refresh=False)
@@ -256,6 +267,31 @@ def learn(
         where = f"saved in {path}" if path is not None else "kept in memory (no path to save to)"
         raise _stopped(stop, f"{len(history)} finished trials {where}")
     return history
+
+
+def next_feedforward(
+    history: History, experiment: Any, trial: int = -1, override_limits: bool = False
+) -> LearningStep:
+    """m_{k+1} after trial k of a history, as :func:`learn` would hand it over: the
+    experiment's learner replays trials 0..k from their logs (its surface estimates and the
+    safeguard's memory as they were), and the limits it keeps are checked on the predicted
+    trial k + 1 (a :class:`ilic.errors.LimitError` where it crosses one, unless
+    ``override_limits``)."""
+    k = trial % len(history)
+    learner = Learner.for_setup(
+        experiment.setup, experiment.law, experiment.measurement, experiment.identification,
+        experiment.safeguard, experiment.limits,
+    )  # fmt: skip
+    if override_limits:
+        learner = replace(learner, override_limits=True)
+    memory = LearnerMemory()
+    step = None
+    for record in history.trials[: k + 1]:
+        step = learner.step(TrialLog.from_record(record), memory)
+    assert step is not None
+    if step.stopped is not None:
+        raise step.stopped
+    return step
 
 
 def _warn_on_action(action: dict[str, Any] | None, where: str = "") -> None:

@@ -17,7 +17,7 @@ PACKAGE = Path(ilic.__file__).parent
 LAYERS = {
     "ilic.errors": 0, "ilic._validation": 0, "ilic.interruption": 0, "ilic.robots": 0,
     "ilic.signals": 1, "ilic.reference": 1, "ilic.impedance": 1, "ilic.robot": 1,
-    "ilic.urdf_check": 1,
+    "ilic.urdf_check": 1, "ilic.limits": 1,
     "ilic.tasks": 2, "ilic.environments": 2,
     "ilic.sim": 3,
     "ilic.io": 4,

@@ -114,7 +114,7 @@ def test_unknown_key_names_the_key_and_line() -> None:
     )
     assert error_of("colour = 1\n" + MINIMAL) == (
         "exp.toml, line 1: unknown key 'colour'; keys: name, notes, trials, robot, task, "
-        "reference, target, gains, environment, law, sensing, learner, plant, trial"
+        "reference, target, gains, environment, law, sensing, learner, plant, limits, trial"
     )
 
 

@@ -177,12 +177,13 @@ def test_size_weight_pulls_the_feedforward_towards_zero(realistic_trial):
 
 
 def test_lead_applies_the_change_earlier(realistic_trial):
-    """With delay_samples d the change is the undelayed one shifted d samples earlier."""
+    """With delay_samples d the change is the undelayed one shifted d samples earlier; the
+    last d samples hold its last value (no step of m at the trial's end)."""
     _, law, trial = realistic_trial
     led = replace(law, delay_samples=3).update(trial) - trial.m
     plain = replace(law, delay_samples=0).update(trial) - trial.m
     assert np.allclose(led[:-3], plain[3:])
-    assert not np.any(led[-3:])
+    assert np.allclose(led[-3:], plain[-1])
 
 
 @pytest.mark.parametrize(

@@ -54,12 +54,12 @@ def test_update_is_eq16(tt3000) -> None:
 
 def test_the_lead_applies_the_update_d_samples_earlier(tt3000) -> None:
     """delay_samples = d: m_{k+1}(t_i) = m_k(t_i) + L ŵ_k(t_{i+d}); the last d samples,
-    which act after the trial, keep m_k."""
+    which act after the trial, hold the last update (no step of m at the trial's end)."""
     _, law = matched_setup(tt3000, samples=200)
     trial = measured_trial(200, seed=1)
     led = LearningLaw(law.gain, delay_samples=3).update(trial)
     np.testing.assert_allclose(led[:-3], trial.m[:-3] + trial.w[3:] @ law.gain.T)
-    np.testing.assert_array_equal(led[-3:], trial.m[-3:])
+    np.testing.assert_allclose(led[-3:], trial.m[-3:] + trial.w[-1] @ law.gain.T)
     with pytest.raises(InputError, match=r"^delay_samples must be a whole number of samples "
                                          r">= 0, got 1.5$"):  # fmt: skip
         LearningLaw(law.gain, delay_samples=1.5)  # type: ignore[arg-type]

@@ -158,6 +158,11 @@ def test_the_sweep_file_reads_the_set_table_and_the_bundled_map() -> None:
     assert len(points) == 64
     scales = sorted({p.values["gains.kp[0,0] scale"] for p in points})
     np.testing.assert_allclose(scales, np.geomspace(0.1, 10.0, 8))
+    # its base's constant L goes with the law kind it replaces: every point builds
+    from ilic.laws.specs import law_spec
+
+    law = build_experiment(sweep.experiment_at(points[0].values)).law
+    assert law_spec(law)["kind"] == "model_based"
     ideal = read_sweep_file("tt3000_map", fixed={"plant.scenario": "ideal"})
     assert ideal.base.get("plant", "scenario") == "ideal"
     assert ideal.fingerprint() != sweep.fingerprint()

@@ -6,9 +6,11 @@ and how the learner reads a log: the off-line derivatives (``--differentiation``
 per task axis, ``--end-window``, ``--end-degree``), the force above which a sample is contact
 (``--contact-threshold``), the control delay the law leads by (``--delay``), how it identifies
 the surface (``--contact-stiffness``, ``--contact-normal``; ``--environment`` is the prior) and
-how it watches itself (``--no-safeguard``). With ``--from`` every one of these is the
-experiment's, exactly as ``ilic run`` uses it; an option given beside ``--from`` overrides the
-file's value and says so.
+how it watches itself (``--no-safeguard``), and the limits it keeps (``--effort-limit``,
+``--effort-margin``, ``--torque-rate``, ``--max-force``, ``--joint-margin``, ``--max-step``,
+``--limits-mode``; docs/limits.md). With ``--from`` every one of these is the experiment's,
+exactly as ``ilic run`` uses it; an option given beside ``--from`` overrides the file's value
+and says so.
 """
 
 from __future__ import annotations
@@ -90,6 +92,28 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                         help="watch learning and return to the best trial when it grows "
                         "(ilic.laws.safeguard) (default: the file's; else on)")  # fmt: skip
     parser.add_argument("--out", required=True, help="learner state file (.npz), new")
+    group = parser.add_argument_group("limits the learner keeps (docs/limits.md)")
+    group.add_argument("--effort-limit", default=None, metavar="urdf|U|U1,U2,...",
+                       help="|u| per joint [N m or N]: the URDF's, one value, or one per joint")
+    group.add_argument("--effort-margin", type=float, default=None,
+                       help="share of --effort-limit kept, in (0, 1] (default 1)")
+    group.add_argument("--torque-rate", default=None, metavar="R|R1,R2,...",
+                       help="|du/dt| per joint [N m/s or N/s] (a Franka: 1000)")
+    group.add_argument("--max-force", type=float, default=None,
+                       help="|F| on the task's translational axes [N] (a reflex threshold)")
+    group.add_argument("--joint-margin", default=None, metavar="D|D1,D2,...",
+                       help="distance kept from the URDF's position limits [rad or m]")
+    group.add_argument("--max-step", default=None, metavar="S|S1,S2,...",
+                       help="|m_{k+1} - m_k| per sample and joint [N m or N]")
+    group.add_argument("--limits-mode", choices=("keep", "check"), default=None,
+                       help="keep: change the law's update to keep the limits (default); "
+                            "check: refuse an update whose predicted trial crosses one")
+    parser.add_argument("--feedforward-out", default=None, metavar="M0.csv",
+                        help="write m_0, the first trial's feedforward (kept within the "
+                        "limits), for the rig")  # fmt: skip
+    parser.add_argument("--gravity-compensated", action="store_true",
+                        help="the rig's controller adds g(q) itself (a Franka): its logs' m is "
+                        "read with g(q) added, and learn-step writes m - g(q_d)")  # fmt: skip
     parser.add_argument("--force", action="store_true", help="replace an existing --out")
     return parser
 
@@ -99,7 +123,10 @@ def run(args: argparse.Namespace) -> int:
     from ilic.io.logs import log_columns
     from ilic.learner import LearnerState
 
-    check_outputs(gain_inputs(args), {"--out": args.out})
+    outputs = {"--out": args.out}
+    if args.feedforward_out is not None:
+        outputs["--feedforward-out"] = args.feedforward_out
+    check_outputs(gain_inputs(args), outputs)
     if Path(args.out).exists() and not args.force:
         raise BadInput(
             f"{args.out} exists: a learner state holds every trial learned so far; "
@@ -112,12 +139,17 @@ def run(args: argparse.Namespace) -> int:
     measurement = measurement_options(args, experiment, setup, notes)
     identification = identification_options(args, experiment, setup, notes)
     safeguard = safeguard_options(args, experiment, notes)
+    limits = limits_options(args, experiment, setup, notes)
     try:
-        state = LearnerState.from_setup(setup, spec, measurement, identification, safeguard)
+        state = LearnerState.from_setup(setup, spec, measurement, identification, safeguard,
+                                        limits, args.gravity_compensated)  # fmt: skip
     except InputError as error:  # the measurement's grid check: say it was --cutoff
         if str(error).startswith("cutoff_hz"):
             raise BadInput(f"--cutoff: {error}") from error
         raise
+    first = None
+    if state.learner.keeps_limits:  # m_0 within the limits, on the model's first trial
+        state.feedforward, first = state.learner.first_feedforward()
     if Path(args.out).exists():  # --force: not while a learn-step holds the state
         from ilic.io.files import exclusive_lock
 
@@ -134,6 +166,24 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {path}: {setup.settings.samples} samples at {setup.settings.sampling_rate:g} Hz; "
           f"law {spec['kind']}, lead {spec.get('delay_samples', 0)} samples; surface stiffness "
           f"{surface}; safeguard {'on' if safeguard.enabled else 'off'}")  # fmt: skip
+    if limits is not None and limits.active:
+        print(f"limits ({limits.mode}): {describe_limits(limits.resolve(setup.robot))}")
+    if args.gravity_compensated:
+        print("gravity: the rig adds g(q); logs are read with g(q) added, m - g(q_d) is written")
+    if first is not None:
+        peaks = first.predicted.peaks()
+        print(f"m_0 kept within the limits on the model's first trial: peak |du/dt| "
+              f"{max(peaks['rate']):.4g}, |F| {peaks['force']:.4g} N; largest |m_0| "
+              f"{float(np.abs(state.feedforward).max()):.4g}")  # fmt: skip
+    if args.feedforward_out is not None:
+        from ilic.io.logs import write_feedforward
+
+        rig = state.rig_feedforward(state.feedforward)
+        write_feedforward(args.feedforward_out, state.time, rig, setup.robot.joint_names)
+        print(f"wrote {args.feedforward_out}: m_0, the first trial's feedforward")
+    elif first is not None and np.any(state.feedforward):
+        print("note: m_0 is not zero (the limits shaped it): write it with --feedforward-out "
+              "and run the first trial with it")  # fmt: skip
     columns = log_columns(setup.robot.joint_names, setup.task.axis_names)
     print(f"log columns: {','.join(columns)} (optionally u_<joint>...)")
     return EXIT_OK
@@ -302,7 +352,8 @@ def identification_options(
     environment = setup.environment
     plane = environment if isinstance(environment, CompliantSurface) else None
     if experiment is None and plane is not None:  # --environment: the prior, not ignored
-        base = SurfaceIdentification("estimate", plane.stiffness, plane.normal)
+        base = SurfaceIdentification("estimate", plane.stiffness, plane.normal,
+                                     offset=plane.offset)  # fmt: skip
         notes.append(f"--environment: the identification starts from its plane (k "
                      f"{plane.stiffness:g} N/m), kept where a log cannot be fitted")  # fmt: skip
     normal = base.normal
@@ -345,3 +396,80 @@ def safeguard_options(args: argparse.Namespace, experiment: Any, notes: list[str
         notes.append(f"--{'no-' if not args.safeguard else ''}safeguard overrides the file's "
                      "safeguard")  # fmt: skip
     return replace(base, enabled=args.safeguard)
+
+
+#: learn-init's limit options and the Limits fields they set.
+LIMIT_OPTIONS = {"effort_limit": "effort", "effort_margin": "effort_margin",
+                 "torque_rate": "torque_rate", "max_force": "contact_force",
+                 "joint_margin": "joint_margin", "max_step": "feedforward_step",
+                 "limits_mode": "mode"}  # fmt: skip
+
+
+def limits_options(
+    args: argparse.Namespace, experiment: Any, setup: Any, notes: list[str]
+) -> Any:
+    """The limits the learner keeps: the experiment's ``[limits]``, the options replacing its
+    values (one line each that names what it overrides); None without any."""
+    from dataclasses import replace
+
+    from ilic.limits import Limits
+
+    base = None if experiment is None else experiment.limits
+    changes: dict[str, Any] = {}
+    for option, key in LIMIT_OPTIONS.items():
+        text = getattr(args, option)
+        if text is None:
+            continue
+        flag = "--" + option.replace("_", "-")
+        if key in ("effort_margin", "contact_force", "mode"):
+            changes[key] = text
+        elif key == "effort" and text == "urdf":
+            changes[key] = "urdf"
+        else:
+            try:
+                values = [float(v) for v in str(text).split(",")]
+            except ValueError:
+                raise BadInput(f"{flag}: cannot read {text!r} (one number, or one per "
+                               "joint)") from None  # fmt: skip
+            changes[key] = values[0] if len(values) == 1 else np.array(values)
+        if base is not None:
+            notes.append(f"{flag} {text} overrides the file's limits.{key}")
+    if not changes:
+        return base
+    try:
+        limits = replace(base, **changes) if base is not None else Limits(**changes)
+        limits.resolve(setup.robot)
+    except InputError as error:
+        raise BadInput(f"limits: {error}") from error
+    check_force_limit(limits, setup)
+    return limits
+
+
+def check_force_limit(limits: Any, setup: Any) -> None:
+    """A force limit below the target's peak F_e: say so before learning."""
+    from ilic.environments.free_space import FreeSpace
+    from ilic.sim.ideal_response import ideal_response
+
+    if limits.contact_force is None or isinstance(setup.environment, FreeSpace):
+        return
+    peak = float(setup.task.force_magnitude(ideal_response(setup).force).max(initial=0.0))
+    try:
+        limits.check_target_force(peak)
+    except InputError as error:
+        raise BadInput(f"--max-force: {error}") from error
+
+
+def describe_limits(resolved: Any) -> str:
+    """The resolved limits in one line (joints with a bound only)."""
+    parts = []
+    for name, values, unit in (("|u|", resolved.effort, "N m"),
+                               ("|du/dt|", resolved.torque_rate, "N m/s"),
+                               ("|m step|", resolved.feedforward_step, "N m")):  # fmt: skip
+        finite = [f"{v:.4g}" for v in values if np.isfinite(v)]
+        if finite:
+            parts.append(f"{name} <= {','.join(finite)} {unit}")
+    if np.isfinite(resolved.contact_force):
+        parts.append(f"|F| <= {resolved.contact_force:g} N")
+    if np.any(np.isfinite(resolved.lower)):
+        parts.append("joint margins kept")
+    return "; ".join(parts)

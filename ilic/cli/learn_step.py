@@ -4,7 +4,9 @@ Usage: ``ilic learn-step --log TRIAL.csv --state LEARNER.npz --out NEXT.csv``. T
 format is in ilic.io.logs (time, q_*, F_*, m_* and optionally u_*). The learner estimates
 Ẋ, Ẍ off-line, forms ŵ (eq. 13), updates by its law and writes m_{k+1}; a log it has already
 learned from (same content) is refused, and a failed step leaves the state and --out as they
-were.
+were. A learner with limits (learn-init's limit options, docs/limits.md) predicts trial k + 1
+first and prints the verdict; where it would cross a limit the step exits 1, naming the limit,
+the joint and the time, and writes nothing, unless ``--override-limits``.
 """
 
 from __future__ import annotations
@@ -32,6 +34,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--state", required=True, help="learner state (.npz), updated in place")
     parser.add_argument("--out", required=True, help="next feedforward m_{k+1} (CSV)")
     parser.add_argument("--resample", action="store_true", help="interpolate onto the grid")
+    parser.add_argument("--override-limits", action="store_true",
+                        help="write m_{k+1} even where its predicted trial crosses a limit")
     parser.add_argument("--json", action="store_true", help="print JSON")
     return parser
 
@@ -43,6 +47,8 @@ def run(args: argparse.Namespace) -> int:
     read it and one update be lost. The state is saved before the feedforward file is
     written, and put back as it was if that write fails: either both change or neither.
     """
+    from dataclasses import replace
+
     import numpy as np
 
     from ilic.errors import HistoryError
@@ -60,11 +66,14 @@ def run(args: argparse.Namespace) -> int:
         if state.robot.urdf_path is not None:
             check_outputs({"the state's robot": state.robot.urdf_path}, {"--out": args.out})
         log = read_trial_log(args, state)
+        if args.override_limits:
+            state.learner = replace(state.learner, override_limits=True)
         previous = state.feedforward.copy()
         step = state.step(log, resample=args.resample, source=log_path.name)
         state.save(state_path)
         try:
-            write_feedforward(out, state.time, step.feedforward, state.robot.joint_names)
+            write_feedforward(out, state.time, state.rig_feedforward(step.feedforward),
+                              state.robot.joint_names)  # fmt: skip
         except BaseException:
             write_atomically(state_path, lambda stream: stream.write(before))
             raise
@@ -81,6 +90,7 @@ def run(args: argparse.Namespace) -> int:
         "surface": review["surface"],
         "rate": review["rate"],
         "safeguard": review["safeguard"],
+        "limits": review.get("limits"),
         "applied_feedforward_error": applied,
         "log_sha256": state.logs[-1]["sha256"],
         "feedforward": str(args.out),
@@ -97,7 +107,24 @@ def run(args: argparse.Namespace) -> int:
     action = report["safeguard"]
     if action is not None:
         print(f"safeguard: learning grew ({action['reason']}): {action['action']}")
+    if report["limits"] is not None:
+        print(limits_verdict(report["limits"], state.trials, state.robot.joint_names))
     if state.trials > 1 and applied > APPLIED_TOLERANCE * scale:
         print(f"note: the log's m differs from the last feedforward written by up to "
               f"{applied:.4g}; the update adds to the m the log says was applied")  # fmt: skip
     return EXIT_OK
+
+
+def limits_verdict(limits: dict[str, Any], trial: int, joints: list[str]) -> str:
+    """The predicted trial's one-line verdict (docs/limits.md)."""
+    if "stopped" in limits:
+        return f"limits: OVERRIDDEN: {limits['stopped']}"
+    peaks = limits["predicted"]
+    rate = max(zip(peaks["rate"], joints, strict=True))
+    effort = max(zip(peaks["u"], joints, strict=True))
+    active = [a for a in limits["active"] if a != "planned"]
+    how = "kept by the plan (" + ", ".join(active) + " active)" if active else "kept"
+    if limits["crossings"]:
+        how = "crossed, overridden: " + limits["crossings"][0]["limit"]
+    return (f"limits: predicted trial {trial}: peak |u| {effort[0]:.4g} ({effort[1]}), "
+            f"|du/dt| {rate[0]:.4g} ({rate[1]}), |F| {peaks['force']:.4g} N: {how}")

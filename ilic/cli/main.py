@@ -33,8 +33,8 @@ from ilic.cli import (
     sweep_plot,
     view,
 )
-from ilic.cli.common import EXIT_BAD_INPUT, EXIT_BUG, BadInput, Parser
-from ilic.errors import IlicError, Interrupted
+from ilic.cli.common import EXIT_BAD_INPUT, EXIT_BUG, EXIT_FAILED, BadInput, Parser
+from ilic.errors import IlicError, Interrupted, LimitError
 
 #: The subcommands, in the order ``ilic --help`` lists them.
 COMMANDS = (
@@ -151,6 +151,9 @@ def _run(parser: argparse.ArgumentParser, argv: list[str]) -> int:
                 return int(done.code or 0)
             args.argv = argv[1:]  # what followed the command's name, for commands that echo it
             return args.run(args)
+    except LimitError as e:  # a check fails: the predicted trial would cross a limit
+        print("limit: " + one_line(e), file=sys.stderr)
+        return EXIT_FAILED
     except (BadInput, IlicError) as e:
         print("error: " + one_line(e), file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -1,4 +1,5 @@
-"""Joints, frames (with their positions) and masses of a robot, with the URDF checks.
+"""Joints (with the URDF's position, velocity and effort limits), frames (with their
+positions) and masses of a robot, with the URDF checks.
 
 Usage: ``ilic robot-info NAME|PATH [--q neutral|POSTURE|q1,q2,...]``.
 """
@@ -86,6 +87,8 @@ def run(args: argparse.Namespace) -> int:
             "upper": _finite_or_none(model.upperPositionLimit[joint.idx_q]),
             "effort": float(model.effortLimit[joint.idx_v]),
             "effort_unit": "N" if prismatic else "N m",
+            "velocity": _finite_or_none(model.velocityLimit[joint.idx_v]),
+            "velocity_unit": "m/s" if prismatic else "rad/s",
             "q": float(q[joint.idx_q]),
         })  # fmt: skip
     positions = robot.frame_positions(q)
@@ -140,13 +143,16 @@ def _print_info(robot, summary: dict[str, Any], locked: list[str]) -> None:
     if robot.postures:
         print(f"postures (SRDF): {', '.join(robot.postures)}")
     print(f"\n{'joint':<32}{'type':<12}{'axis':<14}{'unit':<6}{'lower':>10}{'upper':>10}"
-          f"{'effort [N m | N]':>18}{'q':>10}")  # fmt: skip
+          f"{'velocity':>10}{'effort [N m | N]':>18}{'q':>10}")  # fmt: skip
     for j in summary["joints"]:
         axis = " ".join(f"{a:g}" for a in j["axis"]) if j["axis"] else "-"
         lower = "-inf" if j["lower"] is None else format(j["lower"], ".4g")
         upper = "inf" if j["upper"] is None else format(j["upper"], ".4g")
+        velocity = "-" if j["velocity"] is None else format(j["velocity"], ".4g")
         print(f"{j['name']:<32}{j['type']:<12}{axis:<14}{j['unit']:<6}{lower:>10}{upper:>10}"
-              f"{j['effort']:>18.4g}{j['q']:>10.4g}")  # fmt: skip
+              f"{velocity:>10}{j['effort']:>18.4g}{j['q']:>10.4g}")  # fmt: skip
+    print("(limits as the URDF declares them: velocity [rad/s | m/s]; learn-init's and the "
+          "experiment files' [limits] keep a share of the effort: docs/limits.md)")
     print(f"\n{'link':<32}{'mass [kg]':>10}")
     for m in summary["masses"]:
         print(f"{m['link']:<32}{'-' if m['mass'] is None else format(m['mass'], '.4g'):>10}")

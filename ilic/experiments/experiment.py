@@ -14,6 +14,7 @@ from ilic.laws.base import UpdateLaw
 from ilic.laws.measurement import Measurement
 from ilic.laws.safeguard import Safeguard
 from ilic.laws.surface_identification import SurfaceIdentification
+from ilic.limits import Limits
 from ilic.sim.ideal_response import IdealResponse, ideal_response
 from ilic.sim.setup import Setup
 
@@ -27,7 +28,8 @@ class Experiment:
     :class:`~ilic.laws.measurement.Measurement`, None: :func:`ilic.learner.default_measurement`),
     ``identification`` how it identifies the surface and ``safeguard`` how it watches itself
     (None: the defaults of :mod:`ilic.laws.surface_identification` and
-    :mod:`ilic.laws.safeguard`).
+    :mod:`ilic.laws.safeguard`), ``limits`` what the arm tolerates (docs/limits.md; None:
+    none).
     ``trials`` is how many trials a run learns for (``ilic run``); ``spec`` is the content of
     the experiment file it was built from (None when built in Python), which a run keeps in
     its history so that the history can be rebuilt into the same experiment."""
@@ -41,6 +43,7 @@ class Experiment:
     spec: dict[str, Any] | None = field(default=None, repr=False, compare=False)
     identification: SurfaceIdentification | None = None
     safeguard: Safeguard | None = None
+    limits: Limits | None = None
 
     def __post_init__(self) -> None:
         for name in ("name", "notes"):
@@ -63,6 +66,9 @@ class Experiment:
             self.identification.check_task(self.setup.task)
         if self.safeguard is not None:
             check.instance(self.safeguard, Safeguard, "safeguard", "an ilic Safeguard")
+        if self.limits is not None:
+            check.instance(self.limits, Limits, "limits", "an ilic Limits")
+            self.limits.resolve(self.setup.robot)
 
     def ideal(self) -> IdealResponse:
         """X_e, F_e of eqs. 21–22 for this setup."""
@@ -77,4 +83,5 @@ class Experiment:
         options.setdefault("measurement", self.measurement)
         options.setdefault("identification", self.identification)
         options.setdefault("safeguard", self.safeguard)
+        options.setdefault("limits", self.limits)
         return learn(self.setup, self.law, self.trials if trials is None else trials, **options)

@@ -31,6 +31,13 @@ BUNDLED_EXPERIMENTS = ("tt3000", "tt3000_eq16", "panda_table", "ur5_table")
 
 _NUMBER = (int, float)
 
+#: [law] settings that belong to some kinds only: key → the kinds that take it.
+KIND_KEYS = {
+    "L": ("constant",),
+    **{key: ("norm_optimal",) for key in ("regularization", "null_space_weight", "error_weight",
+                                          "change_weight", "size_weight")},
+}
+
 
 def bundled_experiment(name: str) -> Path:
     """Path of a bundled experiment file (:data:`BUNDLED_EXPERIMENTS`)."""
@@ -248,6 +255,19 @@ SCHEMA: dict[str, Any] = {
         "mujoco_substeps": INTEGER,
         "mujoco_impedance": NUMBER,
     },
+    "limits": {
+        "effort": Key("'urdf', a number or a list of one per joint",
+                      lambda v: v == "urdf" or _is_number(v) or _numbers(v)),
+        "effort_margin": NUMBER,
+        "torque_rate": Key("a number or a list of one per joint",
+                           lambda v: _is_number(v) or _numbers(v)),
+        "contact_force": NUMBER,
+        "joint_margin": Key("a number or a list of one per joint",
+                            lambda v: _is_number(v) or _numbers(v)),
+        "feedforward_step": Key("a number or a list of one per joint",
+                                lambda v: _is_number(v) or _numbers(v)),
+        "mode": _choice("keep", "check"),
+    },
     "trial": {
         "sampling_rate": _required(NUMBER),
         "samples": INTEGER,
@@ -312,8 +332,14 @@ class ExperimentSpec:
         return self.data.get(table, {}).get(key, default)
 
     def with_values(self, values: Mapping[str, Any]) -> ExperimentSpec:
-        """A copy with ``{"table.key": value}`` replaced (checked like the file's own)."""
+        """A copy with ``{"table.key": value}`` replaced (checked like the file's own). A new
+        ``law.kind`` drops the old law's own settings (:data:`KIND_KEYS`) not given anew."""
         data = copy.deepcopy(self.data)
+        kind = values.get("law.kind")
+        if kind is not None and kind != data.get("law", {}).get("kind"):
+            for key, kinds in KIND_KEYS.items():
+                if kind not in kinds and f"law.{key}" not in values:
+                    data.get("law", {}).pop(key, None)
         for dotted, value in values.items():
             table, _, key = dotted.rpartition(".")
             (data.setdefault(table, {}) if table else data)[key] = value
@@ -474,6 +500,8 @@ def build_experiment(spec: ExperimentSpec):
         lead = int(spec.data["law"]["lead"])
         experiment = _build("law", spec, lambda s: replace(
             experiment, law=replace(experiment.law, delay_samples=lead)))  # fmt: skip
+    if "limits" in spec.data:
+        experiment = _build("limits", spec, _limits, experiment)
     if "learner" in spec.data:
         measurement = _build("learner", spec, _measurement, experiment.setup.task.dim)
         identification = _build("learner", spec, _identification, experiment.setup)
@@ -665,6 +693,26 @@ def _per_task_axis(spec: ExperimentSpec, key: str, value: Any, m: int) -> Any:
     return tuple(value)
 
 
+def _limits(spec: ExperimentSpec, experiment):
+    """What the arm tolerates (the ``[limits]`` table; docs/limits.md), checked on its robot
+    and against the ideal response's peak force (a force limit below F_e is refused before
+    learning)."""
+    from ilic.errors import InputError
+    from ilic.limits import Limits
+
+    table = spec.data["limits"]
+    limits = Limits(**{key: (value if not isinstance(value, list) else np.asarray(value))
+                       for key, value in table.items()})  # fmt: skip
+    limits.resolve(experiment.setup.robot)
+    if limits.contact_force is not None:
+        peak = float(experiment.setup.task.force_magnitude(experiment.ideal().force).max())
+        try:
+            limits.check_target_force(peak)
+        except InputError as error:
+            raise spec.error("limits.contact_force", str(error)) from None
+    return replace(experiment, limits=limits)
+
+
 def _identification(spec: ExperimentSpec, setup):
     """How the learner identifies the surface (the ``[learner]`` table's ``contact_stiffness``
     and ``contact_normal``; :mod:`ilic.laws.surface_identification`)."""
@@ -831,11 +879,8 @@ def _joint_law(spec: ExperimentSpec, setup):
     law = spec.data["law"]
     n, m = setup.robot.nv, setup.task.dim
     kind = law["kind"]
-    own = {"norm_optimal": ("regularization", "null_space_weight", "error_weight",
-                            "change_weight", "size_weight"), "constant": ("L",)}  # fmt: skip
-    for key in ("regularization", "null_space_weight", "error_weight", "change_weight",
-                "size_weight", "L"):  # fmt: skip
-        if key in law and key not in own.get(kind, ()):
+    for key in KIND_KEYS:
+        if key in law and kind not in KIND_KEYS[key]:
             raise spec.error(f"law.{key}", f"law.{key} is not a setting of kind {kind!r}")
     if kind == "pd":
         if "q_cutoff" in law or "gamma" in law:

@@ -1,11 +1,20 @@
 """A learned feedforward for the rig: m_k and the joint reference q_d, q̇_d on the
-controller's grid, optionally resampled to the rig's rate, as CSV and npz.
+controller's grid, optionally resampled to the rig's rate, as CSV and npz (docs/rigs.md).
 
-Resampling (to ``rate`` [Hz], over the same duration): m is held over each of the
-controller's samples (zero-order hold, the way the simulated controller applied it:
-m(t) = m_i for t_i ≤ t < t_{i+1}); q_d and q̇_d are the reference's cubic spline with its
-exact derivative. The CSV is ``time,m_<joint>...,qd_<joint>...,vd_<joint>...`` [s, N m | N,
+Resampling (to ``rate`` [Hz], over the same duration): m is interpolated linearly between
+the midpoints of the controller's samples, (t_i + dt/2, m_i) — the mean timing of the hold
+the simulated controller applied (m(t) = m_i for t_i ≤ t < t_{i+1}) without its steps, so
+that the exported torque changes by at most |m_{i+1} − m_i| f_s per second, the rate the
+learner's limits bounded; q_d and q̇_d are the reference's cubic spline with its exact
+derivative. The CSV is ``time,m_<joint>...,qd_<joint>...,vd_<joint>...`` [s, N m | N,
 rad | m, rad/s | m/s]; ``ilic simulate --feedforward`` reads its m columns back.
+
+Rig conventions: :meth:`ExportedFeedforward.ramped_in` prepends a ramp of m from zero to m(0)
+at negative times (the rig holds q_d(0) while it runs), whose rate stays within a torque-rate
+limit; :meth:`ExportedFeedforward.without_gravity` exports m − g(q_d), for a controller that
+adds the model's gravity torque g(q) itself (the Franka's torque interface does);
+:meth:`ExportedFeedforward.rate_crossing` finds where the exported m changes faster than a
+limit.
 """
 
 from __future__ import annotations
@@ -22,6 +31,7 @@ from ilic import _validation as check
 from ilic.errors import InputError
 from ilic.io.files import write_atomically
 from ilic.io.npz import save_npz_atomically
+from ilic.robot import RobotModel
 from ilic.sim.setup import MAX_SAMPLING_RATE
 
 
@@ -51,10 +61,49 @@ class ExportedFeedforward:
         check.within_budget(count * 8 * (2 + 6 * joints),
                             f"a feedforward of {count} samples x {joints} joints")  # fmt: skip
         time = start + np.arange(count) / rate
-        held = np.searchsorted(self.time, time + 1e-9 * (self.time[1] - self.time[0]), "right")
-        m = self.m[np.clip(held - 1, 0, len(self.time) - 1)]
+        midpoints = self.time + 0.5 * np.diff(self.time, append=2 * self.time[-1] - self.time[-2])
+        m = np.column_stack([np.interp(time, midpoints, self.m[:, j]) for j in range(joints)])
         spline = CubicSpline(self.time, self.q_d, axis=0)
         return ExportedFeedforward(time, m, spline(time), spline(time, 1), self.joints)
+
+    def ramped_in(self, torque_rate: np.ndarray, share: float = 0.5) -> ExportedFeedforward:
+        """m ramped from zero to m(t_0) before t_0 (module docstring): a smooth ramp
+        (m(0) s(τ), s the quintic of eq. 61) at the export's sample spacing and negative times,
+        long enough that its peak rate is at most ``share`` of ``torque_rate`` (n,) [per s];
+        q_d held at q_d(t_0), q̇_d zero."""
+        rates = np.asarray(torque_rate, dtype=float)
+        dt = float(self.time[1] - self.time[0])
+        start = np.abs(self.m[0])
+        needed = np.where(np.isfinite(rates) & (start > 0), 1.875 * start / (share * rates), 0.0)
+        duration = max(float(needed.max(initial=0.0)), dt)
+        count = int(np.ceil(duration / dt))
+        tau = np.arange(count) / count  # 0 <= τ < 1: the ramp ends where the trial starts
+        blend = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+        time = self.time[0] - dt * np.arange(count, 0, -1)
+        n = len(self.joints)
+        return ExportedFeedforward(
+            np.concatenate([time, self.time]),
+            np.vstack([blend[:, None] * self.m[0], self.m]),
+            np.vstack([np.broadcast_to(self.q_d[0], (count, n)), self.q_d]),
+            np.vstack([np.zeros((count, n)), self.v_d]),
+            self.joints,
+        )
+
+    def without_gravity(self, robot: RobotModel) -> ExportedFeedforward:
+        """m − g(q_d) (module docstring): for a rig whose controller adds g(q) itself."""
+        gravity = np.array([robot.gravity(q) for q in self.q_d])
+        return ExportedFeedforward(self.time, self.m - gravity, self.q_d, self.v_d, self.joints)
+
+    def rate_crossing(self, torque_rate: np.ndarray) -> tuple[str, float, float, float] | None:
+        """The first sample where |Δm|/Δt exceeds ``torque_rate`` (n,) [per s]: (joint, time
+        [s], rate, limit), or None."""
+        rate = np.abs(np.diff(self.m, axis=0)) / np.diff(self.time)[:, None]
+        over = rate > np.asarray(torque_rate, dtype=float) * (1 + 1e-9)
+        if not over.any():
+            return None
+        i, j = (int(v) for v in np.argwhere(over)[0])
+        return self.joints[j], float(self.time[i + 1]), float(rate[i, j]), float(
+            np.broadcast_to(torque_rate, (len(self.joints),))[j])  # fmt: skip
 
     def columns(self) -> list[str]:
         return [

@@ -48,7 +48,8 @@ def apply_lead(update: np.ndarray, delay_samples: int) -> np.ndarray:
     """The update applied d = ``delay_samples`` samples earlier (the lead of ILC):
     Δm(t_i) ← Δm(t_{i+d}). With a control delay of d samples the m_k(t_i) commanded at t_i
     acts at t_{i+d}, where it left the error w_k(t_{i+d}); the last d samples act after the
-    trial ends, and get no update."""
+    trial ends, and hold the last update (no step of m there: a step at the trial's end would
+    grow from trial to trial and cross a torque-rate limit, docs/limits.md)."""
     if delay_samples == 0:
         return update
     if delay_samples >= len(update):
@@ -56,8 +57,9 @@ def apply_lead(update: np.ndarray, delay_samples: int) -> np.ndarray:
             f"delay_samples ({delay_samples}) must be shorter than the trial "
             f"({len(update)} samples)"
         )
-    shifted = np.zeros_like(update)
+    shifted = np.empty_like(update)
     shifted[:-delay_samples] = update[delay_samples:]
+    shifted[-delay_samples:] = update[-1]
     return shifted
 
 

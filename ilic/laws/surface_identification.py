@@ -125,7 +125,9 @@ class SurfaceIdentification:
     ``stiffness`` along ``normal``, nothing identified) or ``"none"`` (no surface in the
     learner's model). ``stiffness`` [N/m] is the fixed value, or the prior an estimate falls
     back on; ``normal`` (task coordinates, any length > 0) the declared normal (None:
-    estimated, or for ``"fixed"``, the force's direction on the translational axes)."""
+    estimated, or for ``"fixed"``, the force's direction on the translational axes);
+    ``offset`` where the prior surface lies along it (n·X = offset; None: not known), which a
+    prediction of the first trial needs (:mod:`ilic.laws.prediction`)."""
 
     mode: Mode = "estimate"
     stiffness: float | None = None
@@ -133,6 +135,7 @@ class SurfaceIdentification:
     min_samples: int = MIN_SAMPLES
     max_relative_error: float = MAX_RELATIVE_ERROR
     sliding_speed: float = SLIDING_SPEED
+    offset: float | None = None
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -147,6 +150,8 @@ class SurfaceIdentification:
             object.__setattr__(self, "stiffness", value)
         if self.mode == "fixed" and self.stiffness is None:
             raise InputError("a fixed contact stiffness needs its value [N/m]")
+        if self.offset is not None:
+            object.__setattr__(self, "offset", check.scalar(self.offset, "contact offset"))
         if self.normal is not None:
             normal = check.finite_array(self.normal, "contact normal")
             length = float(np.linalg.norm(normal)) if normal.ndim == 1 else 0.0
@@ -183,7 +188,7 @@ class SurfaceIdentification:
         if self.mode == "none" or self.stiffness is None or self.normal is None:
             return None
         source = "fixed" if self.mode == "fixed" else "prior"
-        return SurfaceEstimate(self.stiffness, self.normal.copy(), source)
+        return SurfaceEstimate(self.stiffness, self.normal.copy(), source, offset=self.offset)
 
     def identify(
         self,
@@ -270,7 +275,7 @@ class SurfaceIdentification:
             "mode": self.mode, "stiffness": self.stiffness,
             "normal": None if self.normal is None else self.normal.tolist(),
             "min_samples": self.min_samples, "max_relative_error": self.max_relative_error,
-            "sliding_speed": self.sliding_speed,
+            "sliding_speed": self.sliding_speed, "offset": self.offset,
         }  # fmt: skip
 
     @classmethod
@@ -283,7 +288,7 @@ class SurfaceIdentification:
             None if normal is None else np.asarray(normal, dtype=float),
             int(spec.get("min_samples", MIN_SAMPLES)),
             float(spec.get("max_relative_error", MAX_RELATIVE_ERROR)),
-            float(spec.get("sliding_speed", SLIDING_SPEED)),
+            float(spec.get("sliding_speed", SLIDING_SPEED)), spec.get("offset"),
         )  # fmt: skip
 
     @classmethod

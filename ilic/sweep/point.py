@@ -40,6 +40,7 @@ import numpy as np
 from ilic.errors import DivergenceError, IlicError
 from ilic.laws.safeguard import Safeguard
 
+#: What a point's learning run did (docs/sweeps.md says how each is decided).
 OUTCOMES = ("monotonic", "converged_after_growth", "diverged", "error")
 #: A trial-to-trial factor of the monotonic check up to 1 + this is no growth
 #: (:attr:`ilic.analysis.monotonic.MonotonicityReport.tolerance`).

@@ -48,6 +48,7 @@ from ilic.experiments.experiment_file import (
 )
 from ilic.sweep.axis import Axis
 
+#: How a sweep samples its axes: every combination, random points, a Latin hypercube.
 SAMPLINGS = ("grid", "random", "latin_hypercube")
 #: The version of the row format and the outcome rules (a results file records it).
 FORMAT = "ilic-sweep-1"

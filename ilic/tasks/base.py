@@ -59,6 +59,12 @@ class TaskSpace(ABC):
         """Unit of each selected axis."""
         return tuple(self._full_units()[i] for i in self.axes)
 
+    def force_magnitude(self, force: ArrayLike) -> np.ndarray:
+        """|F| per sample (N,) of a force (N, m) on the task's axes: on its translational axes
+        (unit m, force in N), on all of them where it has none (X = q: N m or N)."""
+        axes = [j for j, unit in enumerate(self.units) if unit == "m"] or list(range(self.dim))
+        return np.linalg.norm(np.asarray(force, dtype=float)[:, axes], axis=1)
+
     @abstractmethod
     def _full_units(self) -> tuple[str, ...]: ...
 
