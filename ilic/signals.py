@@ -96,20 +96,20 @@ def fft_derivatives(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Off-line zero-phase low-pass filtering and differentiation in the frequency domain.
 
-    Args:
-        x: positions sampled every ``dt``, shape (N,) or (N, dim), N >= 8, finite.
-        dt: sample period [s], > 0.
-        cutoff_hz: the gain falls from 1 at ``cutoff_hz / 2`` along a raised cosine to 0 at
-            ``cutoff_hz`` [Hz]; between one cycle per record, 1 / (N dt), and the Nyquist
-            frequency, 1 / (2 dt).
-        end_window: the end fits' window in periods of the cutoff (``end_window / cutoff_hz``
-            seconds at each end; docs/fft_derivatives.md: a longer window passes less of what
-            lies above the cutoff into the end samples, and is biased for content near it).
-        end_degree: the end fits' polynomial degree, 2 to 6 (a lower one passes less noise
-            and chatter into the end estimates, and follows less motion near the ends).
+    Arguments:
 
-    Returns:
-        ``(x_filtered, x_dot, x_ddot)``, each shaped like ``x``.
+    - ``x``: positions sampled every ``dt``, shape (N,) or (N, dim), N >= 8, finite;
+    - ``dt``: sample period [s], > 0;
+    - ``cutoff_hz``: the gain falls from 1 at ``cutoff_hz / 2`` along a raised cosine to 0 at
+      ``cutoff_hz`` [Hz]; between one cycle per record, 1 / (N dt), and the Nyquist
+      frequency, 1 / (2 dt);
+    - ``end_window``: the end fits' window in periods of the cutoff (``end_window / cutoff_hz``
+      seconds at each end; docs/fft_derivatives.md: a longer window passes less of what lies
+      above the cutoff into the end samples, and is biased for content near it);
+    - ``end_degree``: the end fits' polynomial degree, 2 to 6 (a lower one passes less noise
+      and chatter into the end estimates, and follows less motion near the ends).
+
+    Returns ``(x_filtered, x_dot, x_ddot)``, each shaped like ``x``.
 
     Method: subtract the cubic that matches the end values and curvatures (estimated by
     least-squares polynomials of ``end_degree`` (quartics) over ``end_window / cutoff_hz`` s at

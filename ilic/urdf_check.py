@@ -163,8 +163,8 @@ def check_urdf(
 ) -> UrdfReport:
     """:func:`inspect_urdf`, then raise :class:`UrdfError` if there is any error.
 
-    The message has one line per error, each prefixed by ``<path>: `` (the path
-    as given). Otherwise return the report, warnings included.
+    The message has one line per error, each prefixed by the path as given and a
+    colon. Otherwise return the report, warnings included.
     """
     report = inspect_urdf(path, package_dirs, fixed_joints=fixed_joints)
     if report.errors:

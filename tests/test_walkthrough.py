@@ -1,4 +1,5 @@
-"""The README's walk-through, run as written: simulate → learn-step → simulate for three
+"""The user guide's walk-through (docs/guide/your_arm.md), run as written: simulate →
+learn-step → simulate for three
 trials on the bundled Panda table task, in a fresh folder; the measured impedance error the
 learner sees falls on every axis, and the logs are the simulator's own trials."""
 
@@ -12,17 +13,17 @@ import numpy as np
 
 from ilic.cli.main import main
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+PAGE = Path(__file__).resolve().parents[1] / "docs" / "guide" / "your_arm.md"
 
 
 def walkthrough() -> list[list[str]]:
-    text = README.read_text().split("<!-- walkthrough: begin -->", 1)[1]
+    text = PAGE.read_text().split("<!-- walkthrough: begin -->", 1)[1]
     block = text.split("<!-- walkthrough: end -->", 1)[0]
     lines = block.split("```bash\n", 1)[1].split("```", 1)[0].strip().splitlines()
     return [shlex.split(line) for line in lines]
 
 
-def test_the_readme_walkthrough_runs_as_written(tmp_path, monkeypatch, capsys) -> None:
+def test_the_guides_walkthrough_runs_as_written(tmp_path, monkeypatch, capsys) -> None:
     monkeypatch.chdir(tmp_path)
     commands = walkthrough()
     assert [c[1] for c in commands].count("simulate") == 3

@@ -27,6 +27,7 @@ class GainCheck:
 
     @property
     def holds(self) -> bool:
+        """Whether eq. 17 holds and, where it was run, the monotonic check too."""
         return self.eq17.holds and (self.monotonic is None or self.monotonic.holds)
 
     def to_dict(self) -> dict[str, Any]:

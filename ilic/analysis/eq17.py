@@ -54,6 +54,7 @@ class ContractionProfile:
 
     @property
     def max(self) -> float:
+        """The largest p(t) along the trajectory (eq. 17's governing norm)."""
         return float(self.governing[self.worst])
 
     @property

@@ -73,10 +73,12 @@ class MonotonicityReport:
 
     @property
     def worst_time(self) -> float:
+        """The time [s] of the worst factor."""
         return float(self.time[self.worst[0]])
 
     @property
     def worst_frequency_hz(self) -> float:
+        """The frequency [Hz] of the worst factor."""
         return float(self.frequencies_hz[self.worst[1]])
 
     #: Factors up to 1 + tolerance count as "no growth" (frequencies a Q-filter stops

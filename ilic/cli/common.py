@@ -318,22 +318,40 @@ def parse_cutoffs(text: str) -> list[float | None]:
 
 
 def print_learning_summary(summary: dict) -> None:
-    """The per-trial table of a run's summary: sup|w| and sup|X_e − X_k| per axis, the peak
-    force and sup|F_e − F_k| on the contact axis, the reductions and what was written."""
+    """The per-trial table of a run's summary, led by what the learner sees: RMS ŵ per axis
+    (the measured impedance error it computes from each log, eq. 13), sup|X_e − X_k| per axis
+    (the motion against the ideal response, eqs. 21–22), the peak force against F_e; then the
+    simulator's true w, labelled so, with the reason where it does not fall; the reductions
+    the README's headline gives."""
     axes = summary["axes"]
-    header = "".join(f"{'sup|w| ' + a:>18}" for a in axes)
-    header += "".join(f"{'sup|Xe-X| ' + a:>20}" for a in axes)
-    print(f"\n{'trial':>5}{header}{'peak F [N]':>12}{'sup|Fe-F| [N]':>15}")
+    header = "".join(f"{'RMS ŵ ' + a:>16}" for a in axes)
+    header += "".join(f"{'sup|Xe-X| ' + a:>19}" for a in axes)
+    print(f"\n{'trial':>5}{header}{'peak F [N]':>12}   F_e {summary['ideal_peak_force']:.4g} N")
     for row in summary["trials"]:
-        cells = "".join(f"{v:>18.4g}" for v in row["sup_w"])
-        cells += "".join(f"{v:>20.4g}" for v in row["sup_ideal_error"])
-        print(f"{row['trial']:>5}{cells}{row['peak_force']:>12.4g}{row['sup_force_error']:>15.4g}")
-    for label, key in (("sup|w|", "w_reduction"), ("sup|Xe-X|", "ideal_error_reduction")):
-        reductions = zip(axes, summary[key], strict=True)
+        cells = "".join(f"{v:>16.4g}" for v in row["rms_w_measured"])
+        cells += "".join(f"{v:>19.4g}" for v in row["sup_ideal_error"])
+        print(f"{row['trial']:>5}{cells}{row['peak_force']:>12.4g}")
+    last = summary["trials"][-1]
+    error = last["peak_force"] / summary["ideal_peak_force"] - 1 if summary["ideal_peak_force"] \
+        else 0.0  # fmt: skip
+    print("\nfrom trial 0 to the last: RMS ŵ "
+          + ", ".join(f"{a} {r:.4g}x" for a, r in zip(axes, summary["rms_w_measured_reduction"],
+                                                       strict=True))
+          + "; sup|Xe-X| "
+          + ", ".join(f"{a} {r:.4g}x" for a, r in zip(axes, summary["ideal_error_reduction"],
+                                                       strict=True))
+          + f"; peak force {last['peak_force']:.4g} N against F_e {summary['ideal_peak_force']:.4g}"
+          f" N ({100 * error:+.2g} %)")  # fmt: skip
+    true = summary["w_reduction"]
+    line = "the simulator's true w (not seen by the learner), sup from trial 0 to the last: " + \
+        ", ".join(f"{a} {r:.4g}x" for a, r in zip(axes, true, strict=True))  # fmt: skip
+    print(line)
+    flat = [a for a, r in zip(axes, true, strict=True) if r < 2.0]
+    if flat:
         print(
-            f"\nreduction of {label} from trial 0 to the last: "
-            + ", ".join(f"{a} {r:.3g}x" for a, r in reductions)
+            f"  (on {', '.join(flat)} the true w at the samples is what the learner cannot "
+            "measure — with the rig's quantised encoders, the PD loop's chatter between counts: "
+            "ŵ, measured from the log, is what learning reduces)"
         )
-    print(f"ideal peak force F_e = {summary['ideal_peak_force']:.4g} N")
     written = "figures, trials.html and summary.json" if summary.get("viewer") else "summary.json"
     print(f"\nwrote {summary['history']}, {written} in {summary['out']}")

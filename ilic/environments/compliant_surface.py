@@ -98,6 +98,7 @@ class CompliantSurface(Environment):
 
     @property
     def dim(self) -> int:  # type: ignore[override]
+        """The task dimension m the plane lives in."""
         return int(self.normal.shape[0])
 
     @cached_property

@@ -1,5 +1,5 @@
 """A contact task on any arm: a frame that moves along a path, presses on a compliant
-surface and leaves it — :func:`contact_task` builds the :class:`Experiment` in one call.
+surface and leaves it — :func:`contact_task` builds the :class:`Experiment` in one call::
 
     robot = ilic.load_robot("xarm7")
     table = ilic.CompliantSurface([0, 0, 1], 0.30, 1e4)            # z = 0.30 m, 10⁴ N/m

@@ -1,4 +1,5 @@
-"""The README's tables of measured figures, written by this script from fresh runs.
+"""The tables of measured figures in the README and the site's pages, written by this script
+from fresh runs.
 
     python -m ilic.experiments.report [--root .] [--check] [--only NAMES] [--figures DIR]
 
@@ -255,6 +256,71 @@ def safeguard_section() -> str:
     return safeguard_table()
 
 
+def limits_section() -> str:
+    """The Panda table task within a Franka-like rig's limits, and without
+    (:mod:`ilic.experiments.limits_study`, docs/limits.md)."""
+    from ilic.experiments.limits_study import limits_table, table_runs
+
+    return limits_table(table_runs()) + "\n"
+
+
+def limits_high_rate_section() -> str:
+    """A learning rate too high under limits (docs/limits.md)."""
+    from ilic.experiments.limits_study import high_rate_runs, high_rate_table
+
+    return high_rate_table(high_rate_runs()) + "\n"
+
+
+def headline_section() -> str:
+    """The README's headline: what learning reaches on plants that are not the model, the
+    learner reading only the logs (the runs of the other sections, not run again)."""
+    from ilic.experiments.limits_study import table_runs
+    from ilic.experiments.surfaces import surface_runs
+
+    lines = [
+        "| arm and plant (25 trials unless said) | RMS ŵ, trial 0 → last | sup\\|X_e − X_k\\| "
+        "on the contact axis | peak force, last trial |",
+        "|---|---|---|---|",
+    ]
+
+    def cells(rms: np.ndarray, axes: Sequence[str], motion: np.ndarray, unit: str,
+              peak: float, ideal: float) -> str:  # fmt: skip
+        reduction = ", ".join(f"{a} {number(r)}×" for a, r in zip(axes, rms[0] / rms[-1],
+                                                                 strict=True))  # fmt: skip
+        return (f"{reduction} | {number(motion[0])} → {number(motion[-1])} {unit} "
+                f"({number(motion[0] / motion[-1])}×) | {number(peak)} N against F_e "
+                f"{number(ideal)} N ({100 * (peak / ideal - 1):+.1f} %) |")  # fmt: skip
+
+    for label, run in (("TT3000 (Section 5), ilic's realistic plant", tt3000_run(
+            "plant_inversion", "realistic")), ("Panda table, ilic's realistic plant",
+                                               table_run("panda_table", "realistic"))):  # fmt: skip
+        axis = run.contact_axis
+        motion = run.norms("ideal_error", "sup")[:, axis]
+        unit = run.experiment.setup.task.units[axis]
+        lines.append(f"| {label} | " + cells(
+            run.norms("w_measured", "rms"), run.experiment.setup.task.axis_names, motion, unit,
+            run.peak_force(-1), run.ideal_peak_force))  # fmt: skip
+    for run in surface_runs():
+        if run.engine == "mujoco" and run.friction == 0.3:
+            name = "TT3000" if run.name == "tt3000" else "Panda table"
+            unit = run.units[run.contact_axis]
+            lines.append(f"| {name} on MuJoCo, surface friction μ = 0.3, {len(run.rms)} trials | "
+                         + cells(run.rms, run.axes, run.motion, unit, float(run.peak[-1]),
+                                 run.ideal_peak))  # fmt: skip
+    kept = table_runs()[0]
+    reduction = ", ".join(f"{a} {number(r)}×" for a, r in zip(kept.axes, kept.reduction,
+                                                             strict=True))  # fmt: skip
+    crossed = int(np.sum((kept.effort_share > 1) | (kept.rate_share > 1)
+                         | (kept.force_share > 1)))  # fmt: skip
+    lines.append(
+        f"| Panda table, realistic, within a Franka's limits (80 % effort, 1000 N m/s, 60 N) | "
+        f"{reduction} | {crossed} of {len(kept.rate_share)} trials cross a limit | "
+        f"{number(kept.peak_force[-1])} N against F_e {number(kept.target_peak_force)} N "
+        f"({100 * (kept.peak_force[-1] / kept.target_peak_force - 1):+.1f} %) |"
+    )
+    return "\n".join(lines) + "\n"
+
+
 def end_fits_section() -> str:
     """The rig's FFT end fits compared (docs/fft_derivatives.md)."""
     from ilic.experiments.surfaces import end_fit_table
@@ -273,6 +339,9 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "surfaces": surfaces_section,
     "safeguard": safeguard_section,
     "end_fits": end_fits_section,
+    "limits": limits_section,
+    "headline": headline_section,
+    "limits_high_rate": limits_high_rate_section,
 }
 
 
@@ -292,9 +361,13 @@ def sections_of(text: str) -> dict[str, str]:
 
 
 def documents(root: str | Path) -> list[Path]:
-    """The documents that hold tables of this script: the README and the pages of docs/."""
+    """The documents that hold tables of this script: the README and the pages of the site in
+    docs/ (its sources, not its build or its generated pages)."""
     root = Path(root)
-    return [root / "README.md", *sorted((root / "docs").glob("*.md"))]
+    generated = ("_build", "auto_examples", "reference")
+    pages = [path for path in sorted((root / "docs").rglob("*.md"))
+             if not set(path.relative_to(root / "docs").parts) & set(generated)]  # fmt: skip
+    return [root / "README.md", *pages]
 
 
 def shown_sections(root: str | Path) -> dict[str, tuple[Path, str]]:

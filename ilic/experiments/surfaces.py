@@ -94,7 +94,11 @@ class SurfaceRun:
         return float(self.peak[-1] / self.ideal_peak - 1)
 
 
-def _experiment(name: str, engine: str, friction: float | None, values: dict[str, Any]):
+def realistic_experiment(
+    name: str, engine: str, friction: float | None, values: dict[str, Any]
+) -> Any:
+    """The bundled experiment ``name`` on the realistic plant on ``engine``, with surface
+    friction ``friction`` (None: the file's) and ``values`` replacing keys of its file."""
     from ilic.experiments.experiment_file import (
         build_experiment,
         bundled_experiment,
@@ -120,7 +124,7 @@ def learn_on(
     ``engine`` with surface friction ``friction``, ``values`` replacing keys of its file."""
     from ilic.laws.safeguard import Safeguard
 
-    experiment = _experiment(name, engine, friction, values or {})
+    experiment = realistic_experiment(name, engine, friction, values or {})
     options = {} if safeguard is None else {"safeguard": Safeguard(enabled=safeguard)}
     history = experiment.learn(trials, progress=False, **options)
     setup = experiment.setup
@@ -162,6 +166,7 @@ def run_all(jobs: Sequence[tuple], workers: int | None = None) -> list[SurfaceRu
         return list(pool.map(_run, jobs))
 
 
+@cache
 @cache
 def surface_runs() -> tuple[SurfaceRun, ...]:
     """Every run of :data:`RUNS`."""
@@ -208,6 +213,7 @@ def surfaces_table(runs: Sequence[SurfaceRun] | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
+@cache
 @cache
 def high_rate_runs() -> tuple[SurfaceRun, SurfaceRun]:
     """The realistic TT3000 at γ = :data:`HIGH_RATE`, without and with the safeguard."""

@@ -2,7 +2,7 @@
 (:class:`Checkpoints`).
 
 A history saved to a path without the ``.npz`` suffix is a directory that grows by one
-compressed file per trial (docs/histories.md says why this storage and what it costs):
+compressed file per trial (docs/histories.md says why this storage and what it costs)::
 
     history.json                  format, metadata, trial count, failure, the files in use
     reference-<hash>.npz          time, X_d, Ẋ_d, Ẍ_d, q_d, q̇_d and X_e, Ẋ_e, F_e where known
@@ -575,11 +575,13 @@ class Checkpoints:
         return [0 if state is None else state[0] for state in self._saved]
 
     def after_trial(self, histories: Sequence[History]) -> None:
+        """Save the histories if the interval since the last save has passed."""
         now = time.monotonic()
         if now >= self._next_save:
             self._save(histories, now, final=False)
 
     def final(self, histories: Sequence[History]) -> None:
+        """Save the histories now, exactly (the run's end)."""
         self._save(histories, time.monotonic(), final=True)
 
     def _save(self, histories: Sequence[History], start: float, final: bool) -> None:
@@ -652,6 +654,7 @@ class History:
             ) from None
 
     def append(self, record: TrialRecord) -> None:
+        """Add a trial's record at the end (in memory: :meth:`save` writes it)."""
         if not isinstance(record, TrialRecord):
             raise InputError(f"a history holds TrialRecords, got {type(record).__name__}")
         time_ = self.reference.get("time")
@@ -663,6 +666,7 @@ class History:
 
     @property
     def time(self) -> np.ndarray:
+        """The trials' time grid t_i [s] (N,)."""
         return self.reference["time"]
 
     def stacked(self, name: str) -> np.ndarray:

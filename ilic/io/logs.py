@@ -76,6 +76,7 @@ class TrialLog:
 
     @property
     def samples(self) -> int:
+        """N, the log's samples."""
         return int(self.time.shape[0])
 
     @classmethod

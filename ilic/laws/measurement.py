@@ -70,6 +70,7 @@ class MeasuredTrial:
 
     @property
     def samples(self) -> int:
+        """N, the trial's samples."""
         return int(self.time.shape[0])
 
     @property

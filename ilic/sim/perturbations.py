@@ -54,6 +54,7 @@ class Perturbations:
 
     @property
     def active(self) -> bool:
+        """Whether any perturbation is on."""
         return self.initial_state > 0 or self.dynamics > 0 or self.noise > 0
 
     def draw(

@@ -83,6 +83,7 @@ class LinkDifference:
         return inertia
 
     def describe(self) -> dict[str, Any]:
+        """JSON-serialisable description."""
         return {"link": self.link, "mass_scale": self.mass_scale,
                 "com_offset": self.com_offset.tolist(), "inertia_scale": self.inertia_scale,
                 "inertia_offset": self.inertia_offset.tolist()}  # fmt: skip
@@ -118,6 +119,7 @@ class Payload:
         return pin.Inertia(self.mass, self.com, self.inertia)
 
     def describe(self) -> dict[str, Any]:
+        """JSON-serialisable description."""
         return {"frame": self.frame, "mass": self.mass, "com": self.com.tolist(),
                 "inertia": self.inertia.tolist()}  # fmt: skip
 

@@ -70,4 +70,5 @@ class TrialRecord:
 
     @property
     def samples(self) -> int:
+        """N, the trial's samples."""
         return int(self.time.shape[0])

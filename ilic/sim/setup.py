@@ -51,6 +51,7 @@ class FeedbackGains:
 
     @property
     def dim(self) -> int:
+        """The number of joints n."""
         return int(self.stiffness.shape[0])
 
 

@@ -59,6 +59,7 @@ class SweepReport:
         return self.outcomes.get("error", 0)
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable report."""
         return {
             "name": self.name, "results": str(self.results), "points": self.points,
             "skipped": self.skipped, "ran": self.ran, "failed": self.failed,

@@ -41,13 +41,16 @@ class SweepResults:
 
     @property
     def keys(self) -> set[str]:
+        """The keys of the points in the results."""
         return {row["key"] for row in self.rows}
 
     @property
     def axes(self) -> list[dict[str, Any]]:
+        """The sweep's axes, as its metadata describes them."""
         return self.metadata["sweep"]["axes"]
 
     def column(self, name: str) -> list[Any]:
+        """One column of every row (None where a row has none)."""
         return [row.get(name) for row in self.rows]
 
     def counts(self) -> dict[str, int]:
@@ -194,6 +197,7 @@ class ResultsStore:
 
     @property
     def keys(self) -> set[str]:
+        """The keys of the points already written."""
         return self.results.keys
 
     def add(self, row: dict[str, Any]) -> None:

@@ -70,6 +70,7 @@ class LiveView:
 
     @property
     def url(self) -> str:
+        """The page's address (ViewerError if the view is not open)."""
         if self.server is None:
             raise ViewerError("the live view is not open")
         return self.server.url

@@ -57,6 +57,7 @@ class MeshcatServer:
 
     @property
     def running(self) -> bool:
+        """Whether the Meshcat server's process is alive."""
         return self.process.poll() is None
 
     def close(self) -> None:

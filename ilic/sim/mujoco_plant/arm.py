@@ -18,7 +18,8 @@ sphere (or the contact link's collision geometry), and that contact measured
   the normal in MuJoCo's direct form (negative ``solref`` = (−stiffness, −damping)) with a
   constant impedance d, set so that the realised stiffness and damping are the surface's
   k = stiffness / ((1 − d) Â) (Â the contact's inverse inertia at MuJoCo's reference pose,
-  ``efc_diagApprox``), then measured (:func:`ilic.sim.mujoco_plant.surface.probe_surface`);
+  ``efc_diagApprox``), then measured by a probe
+  (:class:`ilic.sim.mujoco_plant.surface.SurfaceProbe`);
   surface friction μ is the pair's, with MuJoCo's friction regularisation at a time constant
   of two MuJoCo steps (its stability limit).
 

@@ -9,10 +9,11 @@ whose axis moves the contact frame along a fixed world direction that no other j
 changes (the TT3000's z axis: its plane z₁ = −0.02 m is the horizontal plane at the
 ball's height there).
 
-:func:`probe_surface` measures what MuJoCo's soft contact realises: it moves the contact
-frame into the surface along the normal by a prescribed motion, asks MuJoCo's inverse
-dynamics (``mj_inverse``, which gives the contact force the soft-contact model implies for
-a given motion) for the contact force at each instant, and fits F_n = k d + c ḋ + m_E d̈ on
+The probe (:class:`SurfaceProbe`, run when the arm is built) measures what MuJoCo's soft
+contact realises: it moves the contact frame into the surface along the normal by a
+prescribed motion, asks MuJoCo's inverse dynamics (``mj_inverse``, which gives the contact
+force the soft-contact model implies for a given motion) for the contact force at each
+instant, and fits F_n = k d + c ḋ + m_E d̈ on
 the penetration d that MuJoCo's collision detection reports. k, c and m_E (an inertia the
 soft contact adds along the normal), with where contact starts, are the surface that the
 ideal response X_e, F_e (eqs. 21–22) is computed against.
@@ -57,6 +58,7 @@ class WorldPlane:
     height: float  # [m]
 
     def describe(self) -> dict[str, Any]:
+        """JSON-serialisable description."""
         return {"normal": self.normal.tolist(), "height": self.height}
 
 
@@ -138,7 +140,7 @@ def _joint_plane(
 @dataclass(frozen=True)
 class SurfaceProbe:
     """What MuJoCo's contact realises on the experiment's surface, measured by
-    :func:`probe_surface`: stiffness k [N/m], damping c [N s/m], the inertia m_E [kg] it adds
+    the probe: stiffness k [N/m], damping c [N s/m], the inertia m_E [kg] it adds
     along the normal, the task coordinate ``offset`` where contact starts (along the task's
     normal), each the mean over ``configurations`` probes, their spread (largest relative
     deviation of k from the mean) and the fit's relative RMS residual."""
@@ -164,6 +166,7 @@ class SurfaceProbe:
         )  # fmt: skip
 
     def describe(self) -> dict[str, Any]:
+        """JSON-serialisable description."""
         return {
             "stiffness": self.stiffness,
             "damping": self.damping,
