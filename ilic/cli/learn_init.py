@@ -10,7 +10,8 @@ how it watches itself (``--no-safeguard``), and the limits it keeps (``--effort-
 ``--effort-margin``, ``--torque-rate``, ``--max-force``, ``--joint-margin``, ``--max-step``,
 ``--limits-mode``; docs/limits.md). With ``--from`` every one of these is the experiment's,
 exactly as ``ilic run`` uses it; an option given beside ``--from`` overrides the file's value
-and says so.
+and says so. ``--feedforward-out`` is written before the state: a run killed before it ended
+leaves no new state and can be run again as it was.
 """
 
 from __future__ import annotations
@@ -154,9 +155,9 @@ def run(args: argparse.Namespace) -> int:
         from ilic.io.files import exclusive_lock
 
         with exclusive_lock(args.out, "learner state"):
-            path = state.save(args.out)
+            path = save_state(state, args.out, args.feedforward_out)
     else:
-        path = state.save(args.out)
+        path = save_state(state, args.out, args.feedforward_out)
     for note in notes:
         print(f"note: {note}")
     described = state.learner.identification
@@ -176,10 +177,6 @@ def run(args: argparse.Namespace) -> int:
               f"{max(peaks['rate']):.4g}, |F| {peaks['force']:.4g} N; largest |m_0| "
               f"{float(np.abs(state.feedforward).max()):.4g}")  # fmt: skip
     if args.feedforward_out is not None:
-        from ilic.io.logs import write_feedforward
-
-        rig = state.rig_feedforward(state.feedforward)
-        write_feedforward(args.feedforward_out, state.time, rig, setup.robot.joint_names)
         print(f"wrote {args.feedforward_out}: m_0, the first trial's feedforward")
     elif first is not None and np.any(state.feedforward):
         print("note: m_0 is not zero (the limits shaped it): write it with --feedforward-out "
@@ -187,6 +184,18 @@ def run(args: argparse.Namespace) -> int:
     columns = log_columns(setup.robot.joint_names, setup.task.axis_names)
     print(f"log columns: {','.join(columns)} (optionally u_<joint>...)")
     return EXIT_OK
+
+
+def save_state(state: Any, out: str, feedforward_out: str | None) -> Path:
+    """Write m_0 to ``feedforward_out`` (if given), then the state to ``out``: the state is
+    written last, so a run killed before it finished has left no new state, and running it
+    again writes both (a state at ``out`` without its m_0 file is never left behind)."""
+    if feedforward_out is not None:
+        from ilic.io.logs import write_feedforward
+
+        rig = state.rig_feedforward(state.feedforward)
+        write_feedforward(feedforward_out, state.time, rig, state.robot.joint_names)
+    return state.save(out)
 
 
 def law_options(

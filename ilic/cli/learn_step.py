@@ -2,11 +2,21 @@
 
 Usage: ``ilic learn-step --log TRIAL.csv --state LEARNER.npz --out NEXT.csv``. The log's
 format is in ilic.io.logs (time, q_*, F_*, m_* and optionally u_*). The learner estimates
-Ẋ, Ẍ off-line, forms ŵ (eq. 13), updates by its law and writes m_{k+1}; a log it has already
-learned from (same content) is refused, and a failed step leaves the state and --out as they
-were. A learner with limits (learn-init's limit options, docs/limits.md) predicts trial k + 1
-first and prints the verdict; where it would cross a limit the step exits 1, naming the limit,
-the joint and the time, and writes nothing, unless ``--override-limits``.
+Ẋ, Ẍ off-line, forms ŵ (eq. 13), updates by its law and writes m_{k+1}; a failed step leaves
+the state and --out as they were. A learner with limits (learn-init's limit options,
+docs/limits.md) predicts trial k + 1 first and prints the verdict; where it would cross a limit
+the step exits 1, naming the limit, the joint and the time, and writes nothing, unless
+``--override-limits``.
+
+The state holds m_{k+1}, and saving it commits the step: m_{k+1} goes to a temporary file
+beside --out first, then the state is replaced, then the temporary is renamed to --out. A
+step killed at any point (SIGKILL, power loss) is completed by running it again:
+
+- the log of the state's latest trial again (same content, whatever its name): nothing is
+  learned twice; where --out is missing or holds other bytes than that trial's m_{k+1}, it
+  is written again from the state (and the step says so), else nothing is written; exit 0;
+- a log of an earlier trial is refused: its update was applied, and the state's m_{k+1} is
+  not that log's.
 """
 
 from __future__ import annotations
@@ -44,16 +54,17 @@ def run(args: argparse.Namespace) -> int:
     """Run ``ilic learn-step`` with parsed arguments.
 
     The step holds the state's lock (``STATE.lock``), so two steps on one state cannot both
-    read it and one update be lost. The state is saved before the feedforward file is
-    written, and put back as it was if that write fails: either both change or neither.
+    read it and one update be lost. The new m_{k+1} is staged beside --out, the state saved,
+    then --out committed; where committing fails the state is put back as it was: either
+    both change or neither (a kill between the two: module docstring).
     """
     from dataclasses import replace
 
     import numpy as np
 
     from ilic.errors import HistoryError
-    from ilic.io.files import exclusive_lock, write_atomically
-    from ilic.io.logs import write_feedforward
+    from ilic.io.files import exclusive_lock, staged_write, write_atomically
+    from ilic.io.logs import feedforward_csv
     from ilic.learner import LearnerState
 
     check_outputs({"--log": args.log, "--state": args.state}, {"--out": args.out})
@@ -66,17 +77,21 @@ def run(args: argparse.Namespace) -> int:
         if state.robot.urdf_path is not None:
             check_outputs({"the state's robot": state.robot.urdf_path}, {"--out": args.out})
         log = read_trial_log(args, state)
+        if state.trials and state.learned_from(log) == state.trials - 1:
+            return write_again(state, out, args.json)
         if args.override_limits:
             state.learner = replace(state.learner, override_limits=True)
         previous = state.feedforward.copy()
         step = state.step(log, resample=args.resample, source=log_path.name)
-        state.save(state_path)
-        try:
-            write_feedforward(out, state.time, state.rig_feedforward(step.feedforward),
-                              state.robot.joint_names)  # fmt: skip
-        except BaseException:
-            write_atomically(state_path, lambda stream: stream.write(before))
-            raise
+        data = feedforward_csv(out, state.time, state.rig_feedforward(step.feedforward),
+                               state.robot.joint_names)  # fmt: skip
+        with staged_write(out, data) as commit:
+            try:
+                state.save(state_path)
+                commit()
+            except BaseException:
+                write_atomically(state_path, lambda stream: stream.write(before))
+                raise
     norms = state.norms
     applied = norms["applied_feedforward_error"][-1]
     scale = max(float(np.abs(previous).max()), 1.0)
@@ -112,6 +127,35 @@ def run(args: argparse.Namespace) -> int:
     if state.trials > 1 and applied > APPLIED_TOLERANCE * scale:
         print(f"note: the log's m differs from the last feedforward written by up to "
               f"{applied:.4g}; the update adds to the m the log says was applied")  # fmt: skip
+    return EXIT_OK
+
+
+def write_again(state: Any, out: Path, as_json: bool) -> int:
+    """The state's latest trial learned from the log again: write its m_{k+1} to ``out``
+    where ``out`` is missing or holds other bytes (a step killed before it wrote ``out``),
+    else nothing; say which."""
+    from ilic.io.files import write_atomically
+    from ilic.io.logs import feedforward_csv
+
+    trial = state.trials - 1
+    data = feedforward_csv(out, state.time, state.rig_feedforward(state.feedforward),
+                           state.robot.joint_names)  # fmt: skip
+    try:
+        written = out.read_bytes() != data
+    except OSError:  # missing or unreadable: written afresh
+        written = True
+    if written:
+        write_atomically(out, lambda stream: stream.write(data))
+    if as_json:
+        print_json({"trial": trial, "already_learned": True, "written": written,
+                    "log_sha256": state.logs[trial]["sha256"], "feedforward": str(out)},
+                   indent=None)  # fmt: skip
+    elif written:
+        print(f"trial {trial} was already learned from this log; wrote its m_{{k+1}} again "
+              f"to {out}")  # fmt: skip
+    else:
+        print(f"trial {trial} was already learned from this log; {out} holds its m_{{k+1}}: "
+              "nothing to do")  # fmt: skip
     return EXIT_OK
 
 

@@ -169,3 +169,49 @@ def exclusive_lock(path: str | os.PathLike, what: str) -> Iterator[Path]:
         yield lock
     finally:
         os.close(handle)
+
+
+@contextmanager
+def staged_write(path: str | os.PathLike, data: bytes) -> Iterator[Callable[[], Path]]:
+    """Write ``data`` now to a temporary file beside ``path``, flushed to disk, and yield
+    ``commit()``, which renames it over ``path`` (durably). Until then ``path`` is untouched:
+    a caller writes another file between the two (a state before the output it commits) so
+    that a kill leaves at most this temporary behind, which the next write to ``path``
+    removes. Leaving the block without ``commit()`` removes the temporary; an OSError is an
+    OutputError naming ``path``."""
+    path = Path(path)
+    prepare_parent(path)
+    remove_stale_temporaries(path)
+    temporary = temporary_path(path)
+    committed = False
+
+    def fail(error: OSError) -> OutputError:
+        reason = "it is a directory" if error.errno == errno.EISDIR else error.strerror
+        return OutputError(f"cannot write {path}: {reason or error}")
+
+    def commit() -> Path:
+        nonlocal committed
+        try:
+            os.replace(temporary, path)
+        except OSError as e:
+            raise fail(e) from e
+        committed = True
+        _sync_directory(path.parent)
+        return path
+
+    try:
+        try:
+            handle = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            with os.fdopen(handle, "wb") as stream:
+                stream.write(data)
+                stream.flush()
+                os.fsync(stream.fileno())
+        except OSError as e:
+            raise fail(e) from e
+        yield commit
+    finally:
+        if not committed:
+            try:
+                temporary.unlink(missing_ok=True)
+            except OSError:
+                pass  # a read-only folder: nothing was written there

@@ -153,6 +153,13 @@ def _write_csv_atomically(path: Path, header: list[str], table: np.ndarray) -> P
     """Header and rows at full float precision, written atomically
     (:func:`ilic.io.files.write_atomically`); a non-finite value is refused (a rig must never
     read NaN)."""
+    data = _csv_bytes(path, header, table)
+    return write_atomically(path, lambda stream: stream.write(data))
+
+
+def _csv_bytes(path: Path, header: list[str], table: np.ndarray) -> bytes:
+    """The CSV text of header and rows at full float precision; a non-finite value is refused
+    (an InputError naming ``path``, the column and the line)."""
     if not np.all(np.isfinite(table)):
         row, column = (int(i) for i in np.argwhere(~np.isfinite(table))[0])
         raise InputError(
@@ -162,8 +169,7 @@ def _write_csv_atomically(path: Path, header: list[str], table: np.ndarray) -> P
     writer = csv.writer(text)
     writer.writerow(header)
     writer.writerows([[repr(float(v)) for v in row] for row in table])
-    data = text.getvalue().encode()
-    return write_atomically(path, lambda stream: stream.write(data))
+    return text.getvalue().encode()
 
 
 def write_log(
@@ -246,8 +252,14 @@ def _read_rows(path: Path) -> list[list[str]]:
 def write_feedforward(path: str | os.PathLike, time: np.ndarray, m: np.ndarray, joints) -> Path:
     """m_{k+1} on the controller's grid: header ``time,m_<joint>...`` [s, N m or N],
     written atomically; a non-finite value is refused."""
+    data = feedforward_csv(path, time, m, joints)
+    return write_atomically(path, lambda stream: stream.write(data))
+
+
+def feedforward_csv(path: str | os.PathLike, time: np.ndarray, m: np.ndarray, joints) -> bytes:
+    """The bytes :func:`write_feedforward` writes to ``path`` (named in its errors)."""
     header = ["time", *(f"m_{j}" for j in joints)]
-    return _write_csv_atomically(Path(path), header, np.column_stack([time, m]))
+    return _csv_bytes(Path(path), header, np.column_stack([time, m]))
 
 
 def read_feedforward(path: str | os.PathLike, joints: list[str]) -> tuple[np.ndarray, np.ndarray]:
