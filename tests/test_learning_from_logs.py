@@ -5,7 +5,8 @@ shared by ilic.learn and ``ilic learn-step``.
   it: the same feedforward, trial after trial, for every law.
 - In-simulator learning with the rig's sensors equals learning from the same trials written
   as CSV logs and fed to ``ilic learn-step``, for every law.
-- ``learn-step`` refuses a log it has already learned from.
+- ``learn-step`` never learns from a log twice: the latest trial's log again writes its
+  m_{k+1} again where --out lacks it, an earlier trial's is refused.
 """
 
 from __future__ import annotations
@@ -126,9 +127,11 @@ def test_in_simulator_learning_equals_learn_step_on_csv_logs(kind, tmp_path, cap
     assert len(status["sup_w"]) == TRIALS and status["measurement"]["contact_threshold"] == 2.0
 
 
-def test_a_log_learned_twice_is_refused(tmp_path, capsys) -> None:
-    """Exit 2 with one line; neither the state nor the feedforward file changes, whatever
-    name the log has and however its numbers are written."""
+def test_a_log_learned_twice_is_never_learned_again(tmp_path, capsys) -> None:
+    """Whatever name the log has and however its numbers are written: the latest trial's
+    log again exits 0 and learns nothing (it writes its m_{k+1} again where --out is missing
+    or other), an earlier trial's is refused (exit 2, one line), and the state never
+    changes."""
     setup, _, options = case("plant_inversion")
     state = tmp_path / "learner.npz"
     assert main(["learn-init", *TARGET, *options, "--cutoff", "40,2,2", "--out", str(state)]) == 0
@@ -146,7 +149,23 @@ def test_a_log_learned_twice_is_refused(tmp_path, capsys) -> None:
     copy.write_text("\n".join([lines[0], *(",".join(f"{float(v):.17e}" for v in line.split(","))
                                            for line in lines[1:])]) + "\n")  # fmt: skip
     assert copy.read_text() != log.read_text()
+    nothing = f"trial 0 was already learned from this log; {out} holds its m_{{k+1}}: nothing to do"
     for again in (log, copy):
+        assert main([*step, "--log", str(again)]) == 0
+        assert capsys.readouterr().out == nothing + "\n"
+        assert {p: p.read_bytes() for p in (state, out)} == before
+    out.write_text("time,m_joint1\n")  # lost or replaced after the step: written again
+    assert main([*step, "--log", str(copy), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["already_learned"] and report["written"] and report["trial"] == 0
+    assert {p: p.read_bytes() for p in (state, out)} == before
+    _, m1 = read_feedforward(out, joints)
+    record = run_trial(setup, m1, trial=1)
+    later = write_log(tmp_path / "trial1.csv", TrialLog.from_record(record), joints, axes)
+    assert main([*step, "--log", str(later)]) == 0
+    capsys.readouterr()
+    before = {p: p.read_bytes() for p in (state, out)}
+    for again in (log, copy):  # trial 0's, now an earlier trial's: refused
         assert main([*step, "--log", str(again)]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1
