@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from signal_support import default_signals
 
 import ilic
 from ilic.analysis.design import gravity_gains
@@ -918,7 +919,7 @@ def test_a_signal_keeps_every_finished_trial(sig, tmp_path) -> None:
     process = subprocess.Popen(
         [sys.executable, "-m", "ilic.cli", "reproduce", "tt3000", "--trials", "200", "--out",
          str(out), "--no-progress"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=default_signals,
     )  # fmt: skip
     wait_for_trials(out / "history", 3, process)
     process.send_signal(sig)
@@ -940,6 +941,7 @@ def test_sigterm_with_a_progress_bar(tmp_path) -> None:
     process = subprocess.Popen(
         [sys.executable, "-m", "ilic.cli", "reproduce", "tt3000", "--trials", "200", "--out",
          str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=default_signals,
     )  # fmt: skip
     wait_for_trials(out / "history", 4, process)
     process.send_signal(signal.SIGTERM)
@@ -967,7 +969,8 @@ def test_learn_many_keeps_every_finished_trial_on_sigterm(tmp_path) -> None:
             sys.exit(128 + stop.signal_number)
     """)
     process = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)  # fmt: skip
+                               stderr=subprocess.PIPE, text=True,
+                               preexec_fn=default_signals)  # fmt: skip
     wait_for_trials(tmp_path / "setup_0001", 2, process)
     process.send_signal(signal.SIGTERM)
     assert process.wait(timeout=60) == 143
@@ -975,6 +978,26 @@ def test_learn_many_keeps_every_finished_trial_on_sigterm(tmp_path) -> None:
     count = int(re.fullmatch(r"(\d+) finished trials of 2 setups saved in .*\n", out)[1])
     on_disk = [len(History.load(tmp_path / f"setup_{b:04d}")) for b in range(2)]
     assert sum(on_disk) == count and on_disk[0] == on_disk[1] >= 2
+
+
+def test_an_ignored_sighup_or_sigterm_stays_ignored() -> None:
+    """Under ``nohup`` (SIGHUP ignored) a run goes on when the terminal closes; an ignored
+    SIGTERM stays ignored too; an ignored SIGINT (a shell's background job) still stops it."""
+    from ilic.interruption import stopping_on_signals
+
+    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    try:
+        for sig in saved:
+            signal.signal(sig, signal.SIG_IGN)
+        with stopping_on_signals():
+            assert signal.getsignal(signal.SIGHUP) == signal.SIG_IGN
+            assert signal.getsignal(signal.SIGTERM) == signal.SIG_IGN
+            assert signal.getsignal(signal.SIGINT) not in (signal.SIG_IGN, signal.SIG_DFL)
+            os.kill(os.getpid(), signal.SIGHUP)  # ignored: nothing is raised
+        assert all(signal.getsignal(sig) == signal.SIG_IGN for sig in saved)
+    finally:
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
 
 
 def test_interrupted_is_a_keyboard_interrupt() -> None:

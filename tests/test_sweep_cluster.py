@@ -11,6 +11,7 @@ import socket
 from pathlib import Path
 
 import pytest
+from signal_support import default_signals
 
 from ilic.errors import ClusterError
 from ilic.sweep import Axis, make_sweep, read_results, read_sweep_file, run_sweep
@@ -128,8 +129,7 @@ def test_ctrl_c_keeps_every_row_written_and_a_rerun_resumes(tmp_path) -> None:
     command = [str(ilic), "sweep", str(sweep_file), "--results", str(results), "--workers", "2",
                "--no-progress"]  # fmt: skip
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True, preexec_fn=lambda: signal.signal(
-                                   signal.SIGINT, signal.SIG_DFL))  # fmt: skip
+                               text=True, preexec_fn=default_signals)  # fmt: skip
     deadline = time.monotonic() + 120
     while not results.exists() and time.monotonic() < deadline and process.poll() is None:
         time.sleep(0.05)

@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 
+from signal_support import default_signals
 from viz_support import digest, free_port, listening
 
 from ilic.cli.main import main
@@ -92,6 +93,7 @@ def test_view_on_another_host_says_so_and_listens_there(reproduction) -> None:
     viewer = subprocess.Popen(
         [sys.executable, "-m", "ilic.cli", "view", str(out / "history"), "--port", str(port),
          "--host", "0.0.0.0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=out,
+        preexec_fn=default_signals,
     )  # fmt: skip
     try:
         line = viewer.stdout.readline()

@@ -13,6 +13,7 @@ import time
 
 import pytest
 import umsgpack
+from signal_support import default_signals
 from viz_support import check_tt3000, contact_time, free_port, pane, screenshot
 
 from ilic import viz
@@ -53,6 +54,7 @@ def test_ilic_view_serves_the_same_page(reproduction, browser) -> None:
         [sys.executable, "-m", "ilic.cli", "view", str(out / "history"), "--port", str(port),
          "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         cwd=out,  # the installed ilic, not a source checkout in the working directory
+        preexec_fn=default_signals,
     )  # fmt: skip
     try:
         lines = []
@@ -147,6 +149,7 @@ def test_reproduce_view_shows_the_run_live(browser, tmp_path) -> None:
         [sys.executable, "-m", "ilic.cli", "reproduce", "tt3000", "--trials", "4", "--view",
          "--port", str(port), "--out", str(tmp_path / "out"), "--no-progress", "--json"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+        preexec_fn=default_signals,
     )  # fmt: skip
     try:
         line = next_line(run, "live view at ")
