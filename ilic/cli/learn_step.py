@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
             check_outputs({"the state's robot": state.robot.urdf_path}, {"--out": args.out})
         log = read_trial_log(args, state)
         if state.trials and state.learned_from(log) == state.trials - 1:
-            return write_again(state, out, args.json)
+            return write_again(state, args.out, args.json)
         if args.override_limits:
             state.learner = replace(state.learner, override_limits=True)
         previous = state.feedforward.copy()
@@ -92,24 +92,9 @@ def run(args: argparse.Namespace) -> int:
             except BaseException:
                 write_atomically(state_path, lambda stream: stream.write(before))
                 raise
-    norms = state.norms
-    applied = norms["applied_feedforward_error"][-1]
+    applied = state.norms["applied_feedforward_error"][-1]
     scale = max(float(np.abs(previous).max()), 1.0)
-    review = step.review
-    report = {
-        "trial": state.trials - 1,
-        "sup_w": norms["sup_w"][-1],
-        "rms_w": norms["rms_w"][-1],
-        "peak_force": review["peak_force"],
-        "contact_samples": norms["contact_samples"][-1],
-        "surface": review["surface"],
-        "rate": review["rate"],
-        "safeguard": review["safeguard"],
-        "limits": review.get("limits"),
-        "applied_feedforward_error": applied,
-        "log_sha256": state.logs[-1]["sha256"],
-        "feedforward": str(args.out),
-    }
+    report = trial_report(state, args.out) | {"already_learned": False, "written": True}
     if args.json:
         print_json(report, indent=None)
         return EXIT_OK
@@ -130,32 +115,40 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def write_again(state: Any, out: Path, as_json: bool) -> int:
+def trial_report(state: Any, out: str) -> dict[str, Any]:
+    """The state's latest trial as ``--json`` reports it: its norms, review and log."""
+    norms = state.norms
+    keys = ("sup_w", "rms_w", "peak_force", "contact_samples", "surface", "rate", "safeguard",
+            "limits", "applied_feedforward_error")  # fmt: skip
+    return {"trial": state.trials - 1, **{key: norms[key][-1] for key in keys},
+            "log_sha256": state.logs[-1]["sha256"], "feedforward": out}  # fmt: skip
+
+
+def write_again(state: Any, out: str, as_json: bool) -> int:
     """The state's latest trial learned from the log again: write its m_{k+1} to ``out``
     where ``out`` is missing or holds other bytes (a step killed before it wrote ``out``),
     else nothing; say which."""
     from ilic.io.files import write_atomically
     from ilic.io.logs import feedforward_csv
 
-    trial = state.trials - 1
-    data = feedforward_csv(out, state.time, state.rig_feedforward(state.feedforward),
+    trial, path = state.trials - 1, Path(out)
+    data = feedforward_csv(path, state.time, state.rig_feedforward(state.feedforward),
                            state.robot.joint_names)  # fmt: skip
-    try:
-        written = out.read_bytes() != data
-    except OSError:  # missing or unreadable: written afresh
-        written = True
-    if written:
-        write_atomically(out, lambda stream: stream.write(data))
+    try:  # a regular file of another size differs unread; a FIFO or a device is never read
+        same = path.is_file() and path.stat().st_size == len(data) and path.read_bytes() == data
+    except OSError:
+        same = False
+    if not same:
+        write_atomically(path, lambda stream: stream.write(data))
     if as_json:
-        print_json({"trial": trial, "already_learned": True, "written": written,
-                    "log_sha256": state.logs[trial]["sha256"], "feedforward": str(out)},
+        print_json(trial_report(state, out) | {"already_learned": True, "written": not same},
                    indent=None)  # fmt: skip
-    elif written:
-        print(f"trial {trial} was already learned from this log; wrote its m_{{k+1}} again "
-              f"to {out}")  # fmt: skip
-    else:
+    elif same:
         print(f"trial {trial} was already learned from this log; {out} holds its m_{{k+1}}: "
               "nothing to do")  # fmt: skip
+    else:
+        print(f"trial {trial} was already learned from this log; wrote its m_{{k+1}} again "
+              f"to {out}")  # fmt: skip
     return EXIT_OK
 
 
