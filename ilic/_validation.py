@@ -255,3 +255,30 @@ def names_or_mapping(value: object, name: str) -> dict[str, float]:
         names(list(value), name)
         return {k: scalar(v, f"{name}[{k!r}]") for k, v in value.items()}
     return dict.fromkeys(names(value, name), 0.0)
+
+
+#: The longest name that names a folder (an experiment's run: out/NAME).
+NAME_LENGTH = 100
+
+
+def folder_name(value: object, name: str) -> str:
+    """A name that is one path component (it names a folder): text, not empty, without
+    '/', '\\' or control characters, not '.' or '..', at most :data:`NAME_LENGTH` long."""
+    if not isinstance(value, str):
+        raise InputError(f"{name} must be text (a folder's name), got {type(value).__name__} "
+                         f"{value!r}")  # fmt: skip
+    bad = next((c for c in value if c in "/\\" or not c.isprintable()), None)
+    if not value.strip() or value in (".", "..") or bad is not None or len(value) > NAME_LENGTH:
+        why = (
+            f": it holds {bad!r}"
+            if bad is not None
+            else f": it has {len(value)} characters"
+            if len(value) > NAME_LENGTH
+            else ""
+        )
+        shown = value if len(value) <= 60 else value[:57] + "..."
+        raise InputError(
+            f"{name} must be one folder name (no '/', '\\', '.' or '..', at most "
+            f"{NAME_LENGTH} printable characters), got {shown!r}{why}"
+        )
+    return value

@@ -46,8 +46,8 @@ class Experiment:
     limits: Limits | None = None
 
     def __post_init__(self) -> None:
-        for name in ("name", "notes"):
-            check.instance(getattr(self, name), str, name, "text")
+        check.folder_name(self.name, "name")  # it names the run's folder (out/NAME)
+        check.instance(self.notes, str, "notes", "text")
         check.instance(self.setup, Setup, "setup", "an ilic.Setup")
         law = self.law
         if not all(callable(getattr(law, method, None)) for method in ("update", "describe")):
@@ -56,8 +56,18 @@ class Experiment:
                 f"ilic.LearningLaw), got {type(law).__name__} {law!r}"
             )
         object.__setattr__(self, "trials", check.integer(self.trials, "trials", minimum=1))
+        settings = self.setup.settings
         if self.measurement is not None:
             check.instance(self.measurement, Measurement, "measurement", "an ilic Measurement")
+            self.measurement.check_grid(self.setup.task.dim, settings.samples,
+                                        settings.sampling_rate)  # fmt: skip
+        delay = getattr(law, "delay_samples", 0)
+        if isinstance(delay, int) and delay >= settings.samples:
+            raise InputError(f"law.delay_samples ({delay}) must be shorter than the trial "
+                             f"({settings.samples} samples)")  # fmt: skip
+        q_filter = getattr(law, "q_filter", None)
+        if callable(getattr(q_filter, "check_grid", None)):
+            q_filter.check_grid(self.setup.robot.nv, settings.samples, settings.sampling_rate)
         if self.spec is not None:
             check.instance(self.spec, dict, "spec", "a mapping (an experiment file's content)")
         if self.identification is not None:

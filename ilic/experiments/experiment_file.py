@@ -31,19 +31,49 @@ BUNDLED_EXPERIMENTS = ("tt3000", "tt3000_eq16", "panda_table", "ur5_table")
 
 _NUMBER = (int, float)
 
+_LEARNING = ("model_based", "plant_inversion", "constant", "norm_optimal", "tracking")
+_LEADING = ("model_based", "plant_inversion", "constant", "norm_optimal")
+_PLANE = ("plane",)
+#: Settings that some kinds only read: table → (the key that picks the kind, its default,
+#: {key: the kinds that read it}). A key the chosen kind does not read is refused.
+TABLE_KINDS: dict[str, tuple[str, str | None, dict[str, tuple[str, ...]]]] = {
+    "task": ("kind", None, dict.fromkeys(("frame", "start", "posture"), ("position", "pose"))),
+    "reference": ("kind", None, {
+        **dict.fromkeys(("waypoints", "duration", "time_scale"), ("waypoints",)),
+        "file": ("csv",),
+    }),
+    "gains": ("design", None, {
+        "kp": ("given",), "kv": ("given",), "at": ("matched", "gravity"), "max_sag": ("gravity",),
+    }),
+    "environment": ("kind", None, dict.fromkeys(
+        ("axis", "normal", "offset", "stiffness", "damping", "mass"), _PLANE)),
+    "law": ("kind", None, {
+        "L": ("constant",),
+        "gamma": ("model_based", "plant_inversion", "tracking"),
+        "q_cutoff": _LEARNING, "q_order": _LEARNING, "lead": _LEADING,
+        **dict.fromkeys(("regularization", "null_space_weight", "error_weight", "change_weight",
+                         "size_weight"), ("norm_optimal",)),
+    }),
+    "learner": ("differentiation", "fft",
+                dict.fromkeys(("derivative_cutoff", "end_window", "end_degree"), ("fft",))),
+}  # fmt: skip
 #: [law] settings that belong to some kinds only: key → the kinds that take it.
-KIND_KEYS = {
-    "L": ("constant",),
-    **{key: ("norm_optimal",) for key in ("regularization", "null_space_weight", "error_weight",
-                                          "change_weight", "size_weight")},
-}
+KIND_KEYS = TABLE_KINDS["law"][2]
+#: Keys read only beside another: key → (the key it needs, the value that key must not have;
+#: None: the key must be given).
+NEEDS = {
+    "law.q_order": ("law.q_cutoff", None),
+    "learner.contact_normal": ("learner.contact_stiffness", "none"),
+    **{f"learner.safeguard_{key}": ("learner.safeguard", False)
+       for key in ("growth", "patience", "reduction", "floor", "start")},
+}  # fmt: skip
 
 
 def bundled_experiment(name: str) -> Path:
     """Path of a bundled experiment file (:data:`BUNDLED_EXPERIMENTS`)."""
     if name not in BUNDLED_EXPERIMENTS:
         raise ExperimentFileError(
-            f"no bundled experiment {name!r}; bundled: {', '.join(BUNDLED_EXPERIMENTS)}"
+            f"name: no bundled experiment {name!r}; bundled: {', '.join(BUNDLED_EXPERIMENTS)}"
         )
     return Path(str(resources.files("ilic.experiments") / "files" / f"{name}.toml"))
 
@@ -116,7 +146,8 @@ def _lock(value: Any) -> bool:
     return isinstance(value, dict) and all(_is_number(v) for v in value.values())
 
 
-STRING = Key("a string", lambda v: isinstance(v, str))
+STRING = Key("a non-empty string", lambda v: isinstance(v, str) and v.strip() != "")
+TEXT = Key("a string", lambda v: isinstance(v, str))
 NUMBER = Key("a number", _is_number)
 INTEGER = Key("an integer", _is_int)
 BOOLEAN = Key("true or false", lambda v: isinstance(v, bool))
@@ -140,20 +171,21 @@ def _required(key: Key) -> Key:
 
 SCHEMA: dict[str, Any] = {
     "name": _required(STRING),
-    "notes": STRING,
+    "notes": TEXT,
     "trials": INTEGER,
     "robot": {
         "name": STRING,
         "urdf": STRING,
         "lock": Key("a list of joint names, or a table joint = value", _lock),
         "armature": NUMBERS,
-        "package_dirs": Key("a list of folders", _strings),
+        "package_dirs": Key("a list of folders", lambda v: _strings(v) and all(v)),
     },
     "task": {
         "kind": _choice("joint", "position", "pose", required=True),
         "frame": STRING,
         "start": Key(
-            "a posture name or a list of joint values", lambda v: isinstance(v, str) or _numbers(v)
+            "a posture name or a list of joint values",
+            lambda v: (isinstance(v, str) and v.strip() != "") or _numbers(v),
         ),  # fmt: skip
         "posture": BOOLEAN,
     },
@@ -333,13 +365,16 @@ class ExperimentSpec:
 
     def with_values(self, values: Mapping[str, Any]) -> ExperimentSpec:
         """A copy with ``{"table.key": value}`` replaced (checked like the file's own). A new
-        ``law.kind`` drops the old law's own settings (:data:`KIND_KEYS`) not given anew."""
+        kind (``law.kind``, ``gains.design``, ...) drops the settings that the new kind does
+        not read (:data:`TABLE_KINDS`) unless they are given anew."""
         data = copy.deepcopy(self.data)
-        kind = values.get("law.kind")
-        if kind is not None and kind != data.get("law", {}).get("kind"):
-            for key, kinds in KIND_KEYS.items():
-                if kind not in kinds and f"law.{key}" not in values:
-                    data.get("law", {}).pop(key, None)
+        for table, (kind_key, default, keys) in TABLE_KINDS.items():
+            kind = values.get(f"{table}.{kind_key}")
+            if kind is None or kind == data.get(table, {}).get(kind_key, default):
+                continue
+            for key, kinds in keys.items():
+                if kind not in kinds and f"{table}.{key}" not in values:
+                    data.get(table, {}).pop(key, None)
         for dotted, value in values.items():
             table, _, key = dotted.rpartition(".")
             (data.setdefault(table, {}) if table else data)[key] = value
@@ -429,6 +464,52 @@ def _check(data: dict[str, Any], source: str, lines: KeyLines) -> None:
     robot = data["robot"]
     if ("name" in robot) == ("urdf" in robot):
         raise fail("robot", "give exactly one of robot.name and robot.urdf in [robot]")
+    _check_name(data["name"], fail)
+    _check_kinds(data, fail)
+
+
+def _check_name(name: str, fail) -> None:
+    """The experiment's name names its run's folder (``out/NAME``): one path component."""
+    from ilic import _validation as check
+    from ilic.errors import InputError
+
+    try:
+        check.folder_name(name, "name")
+    except InputError as error:
+        raise fail("name", f"{error} (it names the run's folder out/NAME)") from None
+
+
+def _check_kinds(data: dict[str, Any], fail) -> None:
+    """Refuse a key that the table's kind does not read (:data:`TABLE_KINDS`), or a key
+    read only beside another that is absent (:data:`NEEDS`)."""
+    for table, (kind_key, default, keys) in TABLE_KINDS.items():
+        values = data.get(table, {})
+        kind = values.get(kind_key, default)
+        for key in values:
+            if key not in keys or kind in keys[key]:
+                continue
+            reads = [k for k, kinds in keys.items() if kind in kinds]
+            what = f"{table}.{kind_key} = {kind!r}"
+            if table == "law" and kind == "pd":
+                raise fail(f"{table}.{key}", f"{table}.{key} is not a setting of kind 'pd': "
+                                             f"kind 'pd' (the PD loop alone) learns nothing; "
+                                             f"drop {table}.{key}")  # fmt: skip
+            readers = ", ".join(repr(k) for k in dict.fromkeys(keys[key]))
+            tail = f"{what} reads {', '.join(reads)}" if reads else f"{what} reads none of them"
+            raise fail(f"{table}.{key}", f"{table}.{key} is not a setting of {kind_key} {kind!r} "
+                                         f"(only of {readers}): {tail}")  # fmt: skip
+    for dotted, (needed, off) in NEEDS.items():
+        table, _, key = dotted.partition(".")
+        other = needed.partition(".")[2]
+        if key not in data.get(table, {}):
+            continue
+        value = data[table].get(other)
+        if (off is None and value is None) or (off is not None and value == off and
+                                               type(value) is type(off)):  # fmt: skip
+            shown = repr(off) if isinstance(off, str) else str(off).lower()
+            state = f"{needed} = {shown}" if off is not None else f"no {needed}"
+            raise fail(dotted, f"{dotted} is read only with {needed}; with {state} it does "
+                               f"nothing: drop it")  # fmt: skip
 
 
 def _check_value(key: str, rule: Key, value: Any, fail) -> None:
@@ -498,12 +579,18 @@ def build_experiment(spec: ExperimentSpec):
             experiment = replace(experiment, setup=replace(experiment.setup, sensing=sensing))
     if "lead" in spec.data["law"] and hasattr(experiment.law, "delay_samples"):
         lead = int(spec.data["law"]["lead"])
+        samples = experiment.setup.settings.samples
+        if not 0 <= lead < samples:
+            raise spec.error("law.lead", f"law.lead must be a whole number of samples >= 0 and "
+                                         f"shorter than the trial ({samples} samples), got "
+                                         f"{lead}")  # fmt: skip
         experiment = _build("law", spec, lambda s: replace(
             experiment, law=replace(experiment.law, delay_samples=lead)))  # fmt: skip
     if "limits" in spec.data:
         experiment = _build("limits", spec, _limits, experiment)
     if "learner" in spec.data:
-        measurement = _build("learner", spec, _measurement, experiment.setup.task.dim)
+        measurement = _build("learner", spec, _measurement, experiment.setup.task.dim,
+                             experiment.setup.settings.samples)  # fmt: skip
         identification = _build("learner", spec, _identification, experiment.setup)
         safeguard = _build("learner", spec, _safeguard)
         experiment = replace(experiment, measurement=measurement, identification=identification,
@@ -646,19 +733,35 @@ def _sensing(spec: ExperimentSpec, n: int, m: int):
                 "sensing.encoder_resolution",
                 f"expected {n} values (one per joint), got {len(resolution)}",
             )
+        if min(resolution) < 0:
+            raise spec.error("sensing.encoder_resolution", f"must be >= 0 (0: exact), got "
+                                                           f"{min(resolution):g}")  # fmt: skip
         encoders = EncoderQuantizer(np.array([r if r > 0 else np.inf for r in resolution]))
     noise = None
     if "force_noise" in table or "force_bias" in table:
         std = table.get("force_noise", [0.0] * m)
         bias = table.get("force_bias", [0.0] * len(std))
+        for key, values in (("force_noise", std), ("force_bias", bias)):
+            if len(values) != m:
+                raise spec.error(f"sensing.{key}", f"expected {m} values (one per task axis), "
+                                                   f"got {len(values)}")  # fmt: skip
         noise = ForceSensorNoise(std, bias)
+    cutoff = table.get("velocity_cutoff")
+    nyquist = float(spec.get("trial", "sampling_rate")) / 2
+    if cutoff is not None and cutoff > nyquist:
+        raise spec.error(
+            "sensing.velocity_cutoff",
+            f"must not exceed the Nyquist frequency {nyquist:g} Hz (f_s / 2), got {cutoff:g}",
+        )
+    if int(table.get("seed", 0)) < 0:
+        raise spec.error("sensing.seed", f"must be an integer >= 0, got {table['seed']}")
     return Sensing(
         encoders, noise, velocity_cutoff_hz=table.get("velocity_cutoff"),
         seed=int(table.get("seed", 0)),
     )  # fmt: skip
 
 
-def _measurement(spec: ExperimentSpec, m: int):
+def _measurement(spec: ExperimentSpec, m: int, samples: int | None = None):
     """How the learner estimates a trial from its log (the ``[learner]`` table): the
     off-line derivatives and the force above which a sample is contact."""
     from ilic.laws.measurement import Measurement
@@ -676,12 +779,18 @@ def _measurement(spec: ExperimentSpec, m: int):
     if differentiation == "fft" and cutoff is None:
         fs = float(spec.get("trial", "sampling_rate"))
         cutoff = fs / 2
-    return Measurement(
+    measurement = Measurement(
         cutoff, differentiation, float(table.get("contact_threshold", 0.0)),
         filter_force=bool(table.get("filter_force", False)),
         end_window=_per_task_axis(spec, "learner.end_window", table.get("end_window", 1.5), m),
         end_degree=_per_task_axis(spec, "learner.end_degree", table.get("end_degree", 4), m),
     )  # fmt: skip
+    if samples is not None:
+        try:
+            measurement.check_grid(m, samples, float(spec.get("trial", "sampling_rate")))
+        except IlicError as error:
+            raise spec.error("learner.derivative_cutoff", str(error)) from None
+    return measurement
 
 
 def _per_task_axis(spec: ExperimentSpec, key: str, value: Any, m: int) -> Any:
@@ -801,6 +910,8 @@ def _joint_experiment(spec: ExperimentSpec, robot):
         duration = samples / fs
     elif reference_kind == "waypoints":
         reference = _build("reference", spec, _waypoints, n)
+        waypoints = np.array(spec.get("reference", "waypoints"), dtype=float)
+        _within_joint_ranges(spec, "reference.waypoints", robot, waypoints[:, 1:])
         duration = reference.duration
     else:
         reference = _build("reference", spec, lambda s: load_trajectory(
@@ -857,6 +968,20 @@ def _waypoints(spec: ExperimentSpec, dim: int):
     return waypoint_path(rows, None if duration is None else scale * float(duration))
 
 
+def _within_joint_ranges(spec: ExperimentSpec, key: str, robot, q: np.ndarray) -> None:
+    """Refuse joint values (rows of waypoints, a start) more than a joint's range beyond its
+    URDF limits, as a CSV reference is refused."""
+    far = robot.far_outside_range(np.atleast_2d(q))
+    if far is not None:
+        i, j = far
+        joint = robot.joint_names[j]
+        lower, upper = robot.lower_limits[j], robot.upper_limits[j]
+        row = f"row {i + 1}: " if np.ndim(q) == 2 else ""
+        raise spec.error(key, f"{row}{joint} = {np.atleast_2d(q)[i, j]:.6g} is far outside "
+                              f"{joint}'s range [{lower:.6g}, {upper:.6g}] (the URDF's "
+                              f"limits)")  # fmt: skip
+
+
 def _given_gains(spec: ExperimentSpec, n: int):
     from ilic.sim.setup import FeedbackGains
 
@@ -888,6 +1013,12 @@ def _joint_law(spec: ExperimentSpec, setup):
                                     "gamma and q_cutoff")  # fmt: skip
         return PDOnlyLaw()
     q_filter = _q_filter(spec, n)
+    if q_filter is not None:
+        settings = setup.settings
+        try:
+            q_filter.check_grid(n, settings.samples, settings.sampling_rate, "law.q_cutoff")
+        except IlicError as error:
+            raise spec.error("law.q_cutoff", str(error)) from None
     if kind == "constant":
         if "L" not in law:
             raise spec.error("law", "kind 'constant' needs law.L")
@@ -927,6 +1058,13 @@ def _frame_experiment(spec: ExperimentSpec, robot):
         raise spec.error("reference.kind", "a frame task's reference is 'waypoints' of the "
                                            "frame's translation [t, x, y, z]")  # fmt: skip
     path = _build("reference", spec, _waypoints, 3)
+    start = task.get("start")
+    if isinstance(start, list):
+        if len(start) != robot.nv:
+            raise spec.error("task.start", f"expected {robot.nv} joint values "
+                                           f"({', '.join(robot.joint_names)}), got "
+                                           f"{len(start)}")  # fmt: skip
+        _within_joint_ranges(spec, "task.start", robot, np.array(start, dtype=float))
     surface = _build("environment", spec, _plane, axes)
     dim = 3 if task["kind"] == "position" else 6
     target = _build("target", spec, _target, dim)

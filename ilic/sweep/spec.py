@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from ilic import _validation as check
-from ilic.errors import BudgetError, ExperimentFileError, SweepError
+from ilic.errors import BudgetError, ExperimentFileError, InputError, SweepError
 from ilic.experiments.experiment_file import (
     BUNDLED_EXPERIMENTS,
     SCHEMA,
@@ -116,9 +116,11 @@ class Sweep:
         where = self.source
         if not isinstance(self.name, str) or not self.name:
             raise SweepError(f"{where}: name must be a non-empty string, got {self.name!r}")
-        if any(c in self.name for c in "/\\") or self.name in (".", ".."):
+        try:
+            check.folder_name(self.name, "name")
+        except InputError as error:
             raise SweepError(f"{where}: name names the default results file out/NAME.parquet: "
-                             f"give it without / or \\, got {self.name!r}")  # fmt: skip
+                             f"{error}") from None  # fmt: skip
         if self.sampling not in SAMPLINGS:
             raise SweepError(f"{where}: sampling must be one of {', '.join(SAMPLINGS)}, got "
                              f"{self.sampling!r}")  # fmt: skip
