@@ -242,6 +242,20 @@ class RobotModel:
         """Upper joint limits [rad or m]."""
         return np.array(self.model.upperPositionLimit)
 
+    def far_outside_range(self, q: np.ndarray) -> tuple[int, int] | None:
+        """The first (sample, joint) of ``q`` (N, nv) more than the joint's range beyond one of
+        its limits (the wrong file or units, not a margin), or None; joints without a finite
+        range (continuous ones) are not checked."""
+        lower, upper = self.lower_limits, self.upper_limits
+        span = upper - lower
+        bounded = np.isfinite(span) & (span > 0) & (span < 1e6)
+        with np.errstate(invalid="ignore"):
+            outside = ((q < lower - span) | (q > upper + span)) & bounded
+        if not outside.any():
+            return None
+        i, j = np.argwhere(outside)[0]
+        return int(i), int(j)
+
     @property
     def effort_limits(self) -> np.ndarray:
         """The URDF's ``<limit effort>`` per joint [N m or N] (inf where none is given)."""
@@ -375,7 +389,8 @@ def _locked_joint_ids(
     for joint, value in locked.items():
         if not model.existJointName(joint):
             raise JointNotFoundError(
-                f"robot {robot!r} has no joint {joint!r} to lock; joints: {', '.join(movable)}"
+                f"locked_joints: robot {robot!r} has no joint {joint!r} to lock; joints: "
+                f"{', '.join(movable)}"
             )
         joint_id = int(model.getJointId(joint))
         if model.joints[joint_id].nq != 1:
@@ -411,11 +426,34 @@ def load_robot(
     """
     if not isinstance(name_or_path, str | os.PathLike):
         raise InputError(
-            f"load_robot takes a robot name or a URDF path, got {type(name_or_path).__name__} "
-            f"{name_or_path!r}"
+            f"name_or_path: load_robot takes a robot name or a URDF path, got "
+            f"{type(name_or_path).__name__} {name_or_path!r}"
         )
+    text = os.fspath(name_or_path)
+    if isinstance(text, bytes):
+        text = os.fsdecode(text)
+    if not text.strip() or "\0" in text:
+        raise InputError(f"name_or_path: load_robot takes a robot name or a URDF path, got "
+                         f"{text!r}")  # fmt: skip
+    if (
+        "<" in text
+        or "\n" in text
+        or len(text) > 4096
+        or any(len(part) > 255 for part in Path(text).parts)
+    ):
+        shown = text.strip()[:40] + ("..." if len(text.strip()) > 40 else "")
+        raise InputError(
+            f"name_or_path: load_robot takes a robot name or the path of a URDF file, not the "
+            f"URDF's text or a name longer than a file name can be ({shown!r}); write the text "
+            "to a .urdf file and pass its path"
+        )
+    name_or_path = text
     locked = check.names_or_mapping(locked_joints, "locked_joints")
-    if isinstance(package_dirs, str | bytes):
+    if (
+        isinstance(package_dirs, str | bytes)
+        or not isinstance(package_dirs, Sequence)
+        or not all(isinstance(d, str | os.PathLike) for d in package_dirs)
+    ):
         raise InputError(f"package_dirs must be a list of folders, got {package_dirs!r}")
     name, path, dirs, srdf = _resolve(name_or_path)
     dirs = [*dirs, *(str(d) for d in package_dirs)]

@@ -247,6 +247,7 @@ class Setup:
         check_covers(self.joint_reference, duration, "joint_reference")
         if self.task_reference is not None:
             check_covers(self.task_reference, duration, "task_reference")
+        self._check_joint_range()
         self._check_initial_state()
         if self.singularity_threshold is not None and not isinstance(self.task, JointSpace):
             from ilic.tasks.inverse_kinematics import reach_report
@@ -263,6 +264,26 @@ class Setup:
             noise = self.sensing.force_noise
             if noise is not None and noise.std.size != m:
                 raise InputError(f"sensing.force_noise has {noise.std.size} axes, the task {m}")
+            cutoff, nyquist = self.sensing.velocity_cutoff_hz, self.settings.sampling_rate / 2
+            if cutoff is not None and cutoff > nyquist * (1 + 1e-12):
+                raise InputError(
+                    f"sensing.velocity_cutoff_hz must not exceed the Nyquist frequency "
+                    f"{nyquist:g} Hz (f_s / 2), got {cutoff:g}"
+                )
+
+    def _check_joint_range(self) -> None:
+        """Refuse a joint reference more than a joint's range beyond its URDF limits (the
+        wrong units or a typo; what a CSV reference is refused for)."""
+        q = self.joint_samples.position
+        far = self.robot.far_outside_range(q)
+        if far is not None:
+            i, j = far
+            joint = self.robot.joint_names[j]
+            lower, upper = self.robot.lower_limits[j], self.robot.upper_limits[j]
+            raise InputError(
+                f"joint_reference: {joint} = {q[i, j]:.6g} at t = {i * self.settings.dt:g} s "
+                f"is far outside {joint}'s range [{lower:.6g}, {upper:.6g}] (the URDF's limits)"
+            )
 
     def _check_plant(self) -> None:
         """The plant resolves on the robot, holds the arm at q_d(0) and integrates stably;
@@ -271,6 +292,12 @@ class Setup:
         if self.plant is not None and not isinstance(self.plant, Plant):
             raise InputError(f"plant must be an ilic.sim.plant.Plant or None, got {self.plant!r}")
         plant = self.plant_model
+        if plant.delay >= self.settings.samples:
+            raise InputError(
+                f"plant.actuators.delay ({plant.delay} samples) must be shorter than the trial "
+                f"({self.settings.samples} samples, {self.settings.duration:g} s): no command "
+                "would reach the arm"
+            )
         q0 = self.joint_samples.position[0]
         check_holds(plant, q0)
         if plant.mujoco is not None:
