@@ -79,7 +79,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                         help="the rig's control delay [samples]: the law leads by it (default: "
                         "the file's; else 0)")  # fmt: skip
     parser.add_argument("--q-cutoff", default=None, help="Q-filter cutoff [Hz], or one per joint")
-    parser.add_argument("--q-order", type=int, default=4, help="Q-filter order")
+    parser.add_argument("--q-order", type=int, default=None,
+                        help="Q-filter order (with --q-cutoff; default 4)")  # fmt: skip
     parser.add_argument("--contact-stiffness", default=None, metavar="K|estimate|none",
                         help="the surface's stiffness [N/m] fixed, identified from each log "
                         "('estimate'), or no surface in the law ('none') (default: the file's; "
@@ -215,6 +216,10 @@ def law_options(
     if args.delay is not None:
         if args.delay < 0:
             raise BadInput(f"--delay must be a whole number of samples >= 0, got {args.delay}")
+        samples = setup.settings.samples
+        if args.delay >= samples:
+            raise BadInput(f"--delay ({args.delay} samples) must be shorter than the trial "
+                           f"({samples} samples, {setup.settings.duration:g} s)")  # fmt: skip
         if experiment is not None and spec.get("delay_samples", 0) != args.delay:
             notes.append(f"--delay {args.delay} overrides the file's lead "
                          f"({spec.get('delay_samples', 0)} samples)")  # fmt: skip
@@ -230,7 +235,10 @@ def law_options(
         nyquist_hz = 0.5 * setup.settings.sampling_rate
         if any(c is not None and not 0 < c < nyquist_hz for c in spec["q_cutoff_hz"]):
             raise BadInput(f"--q-cutoff must lie in (0, {nyquist_hz:g}) Hz, got {args.q_cutoff}")
-        spec["q_order"] = args.q_order
+        spec["q_order"] = 4 if args.q_order is None else args.q_order
+    elif args.q_order is not None:
+        raise BadInput("--q-order is the order of the Q-filter of --q-cutoff: give --q-cutoff too, "
+                       "or drop --q-order")  # fmt: skip
     return spec
 
 
@@ -315,6 +323,13 @@ def measurement_options(
                            f"got {len(values)}")  # fmt: skip
         changes[key] = values[0] if len(values) == 1 else tuple(values)
     differentiation = changes.get("differentiation", base.differentiation)
+    if differentiation != "fft":
+        options = (("--cutoff", "cutoff"), ("--end-window", "end_window"),
+                   ("--end-degree", "end_degree"))  # fmt: skip
+        given = [option for option, key in options if getattr(args, key) is not None]
+        if given:
+            raise BadInput(f"{given[0]} is a setting of the FFT derivatives; --differentiation "
+                           f"{differentiation} reads none: drop {given[0]}")
     if differentiation == "fft" and changes.get("cutoff_hz", base.cutoff_hz) is None:
         changes["cutoff_hz"] = float(DEFAULT_CUTOFF)
     if changes.get("filter_force", base.filter_force) and differentiation != "fft":
