@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ilic import _validation as check
 from ilic.errors import InputError, LogError
 from ilic.io.files import write_atomically
 from ilic.sim.record import TrialRecord
@@ -56,7 +57,17 @@ class TrialLog:
         if self.u is not None:
             arrays["u"] = self.u
         for name, value in arrays.items():
-            object.__setattr__(self, name, np.asarray(value, dtype=float))
+            if value is None or isinstance(value, str | bytes | dict) or np.iscomplexobj(value):
+                raise LogError(f"log {name} must be an array of real numbers, got "
+                               f"{type(value).__name__} {_short(value)}")  # fmt: skip
+            try:
+                object.__setattr__(self, name, np.asarray(value, dtype=float))
+            except (TypeError, ValueError, OverflowError):
+                raise LogError(f"log {name} must be an array of real numbers, got "
+                               f"{type(value).__name__} {_short(value)}") from None  # fmt: skip
+        if self.source is not None and not isinstance(self.source, str):
+            raise LogError(f"log source must be a file name (str) or None, got "
+                           f"{type(self.source).__name__} {_short(self.source)}")  # fmt: skip
         count = self.time.shape[0] if self.time.ndim == 1 else -1
         if count < 0:
             raise LogError(f"log time must have shape (N,), got {self.time.shape}")
@@ -140,10 +151,51 @@ class TrialLog:
         return self
 
 
+def _as_path(path: object, name: str) -> Path:
+    """``path`` as a Path, refusing what is not a str or an os.PathLike (or is empty)."""
+    if not isinstance(path, str | os.PathLike) or not os.fspath(path):
+        raise InputError(f"{name} must be a file's path, got {type(path).__name__} "
+                         f"{_short(path)}")  # fmt: skip
+    return Path(path)
+
+
+def _numeric(value: object, name: str, ndim: int) -> np.ndarray:
+    """``value`` as a float array of ``ndim`` dimensions (NaN is refused later, by its line)."""
+    if value is None or isinstance(value, str | bytes | dict) or np.iscomplexobj(value):
+        raise InputError(f"{name} must be numeric, got {type(value).__name__} {_short(value)}")
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"{name} must be numeric, got {type(value).__name__} "
+                         f"{_short(value)}") from None  # fmt: skip
+    if array.ndim != ndim:
+        raise InputError(f"{name} must be a {ndim}-D array, got shape {array.shape}")
+    return array
+
+
+def _short(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _header(rows: list[list[str]], path: Path) -> list[str]:
+    """A CSV file's header, refused when a column is named twice (which one is meant?)."""
+    header = [h.strip() for h in rows[0]]
+    seen: set[str] = set()
+    for column in header:
+        if column in seen:
+            raise LogError(f"{path}: column {column!r} appears twice in the header; each "
+                           "column must appear once")  # fmt: skip
+        seen.add(column)
+    return header
+
+
 def log_columns(
     joint_names: list[str], axis_names: tuple[str, ...], *, commanded: bool = False
 ) -> list[str]:
     """The header of a trial log (with the optional u columns if ``commanded``)."""
+    joint_names = check.names(joint_names, "joint_names")
+    axis_names = tuple(check.names(axis_names, "axis_names"))
     columns = ["time", *(f"q_{j}" for j in joint_names), *(f"F_{a}" for a in axis_names),
                *(f"m_{j}" for j in joint_names)]  # fmt: skip
     return columns + [f"u_{j}" for j in joint_names] if commanded else columns
@@ -169,23 +221,35 @@ def _write_csv_atomically(path: Path, header: list[str], table: np.ndarray) -> P
 def write_log(
     path: str | os.PathLike, log: TrialLog, joints: list[str], axes: tuple[str, ...] | list[str]
 ) -> Path:
-    """Write a trial log (full float precision, atomically); the u columns when it has u."""
+    """Write a trial log (full float precision, atomically); the u columns when it has u.
+    ``joints`` names q's columns and ``axes`` F's: one name each."""
+    check.instance(log, TrialLog, "log", "an ilic TrialLog")
+    joints, axes = check.names(joints, "joints"), check.names(axes, "axes")
+    for name, names, columns in (("joints", joints, log.q.shape[1]),
+                                 ("axes", axes, log.force.shape[1])):  # fmt: skip
+        if len(names) != columns:
+            what = "q" if name == "joints" else "F"
+            raise InputError(f"{name} has {len(names)} names, the log's {what} {columns} "
+                             f"columns: give one name per column")  # fmt: skip
+        if len(set(names)) != len(names):
+            raise InputError(f"{name} names a column twice: {names}")
     parts = [log.time[:, None], log.q, log.force, log.m]
     if log.u is not None:
         parts.append(log.u)
     header = log_columns(joints, tuple(axes), commanded=log.u is not None)
-    return _write_csv_atomically(Path(path), header, np.hstack(parts))
+    return _write_csv_atomically(_as_path(path, "path"), header, np.hstack(parts))
 
 
 def read_log(path: str | os.PathLike, joints: list[str], axes: tuple[str, ...]) -> TrialLog:
     """Read and check a trial log; errors name the file, the line and the problem."""
-    path = Path(path)
+    path = _as_path(path, "path")
+    joints, axes = check.names(joints, "joints"), tuple(check.names(axes, "axes"))
     if not path.is_file():
         raise LogError(f"log file not found: {path}")
     rows = _read_rows(path)
     if not rows:
         raise LogError(f"{path}: empty file")
-    header = [h.strip() for h in rows[0]]
+    header = _header(rows, path)
     expected = log_columns(joints, axes)
     missing = [c for c in expected if c not in header]
     if missing:
@@ -246,22 +310,27 @@ def _read_rows(path: Path) -> list[list[str]]:
 def write_feedforward(path: str | os.PathLike, time: np.ndarray, m: np.ndarray, joints) -> Path:
     """m_{k+1} on the controller's grid: header ``time,m_<joint>...`` [s, N m or N],
     written atomically; a non-finite value is refused."""
+    joints = check.names(joints, "joints")
+    time, m = _numeric(time, "time", 1), _numeric(m, "m", 2)
+    if m.shape != (time.size, len(joints)):
+        raise InputError(f"m must have shape ({time.size}, {len(joints)}) (time's samples x "
+                         f"joints' names), got {m.shape}")  # fmt: skip
     header = ["time", *(f"m_{j}" for j in joints)]
-    return _write_csv_atomically(Path(path), header, np.column_stack([time, m]))
+    return _write_csv_atomically(_as_path(path, "path"), header, np.column_stack([time, m]))
 
 
 def read_feedforward(path: str | os.PathLike, joints: list[str]) -> tuple[np.ndarray, np.ndarray]:
     """(time (N,), m (N, n)) from a file :func:`write_feedforward` wrote (what the rig's
     controller loads for its next trial); other columns, such as an export's q_d, are
     ignored; errors name the file and the line."""
-    path = Path(path)
+    path = _as_path(path, "path")
     if not path.is_file():
         raise LogError(f"feedforward file not found: {path}")
     rows = _read_rows(path)
     if not rows:
         raise LogError(f"{path}: empty file")
-    header = [h.strip() for h in rows[0]]
-    expected = ["time", *(f"m_{j}" for j in joints)]
+    header = _header(rows, path)
+    expected = ["time", *(f"m_{j}" for j in check.names(joints, "joints"))]
     missing = [c for c in expected if c not in header]
     if missing:
         raise LogError(
