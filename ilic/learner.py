@@ -564,6 +564,9 @@ class LearnerState:
         """Read a state written by :meth:`save` (the robot is reloaded from its URDF); a
         damaged one (a key missing or of the wrong type, arrays of the wrong shape or not
         finite) is a HistoryError that says what is wrong."""
+        if not isinstance(path, str | os.PathLike) or not os.fspath(path):
+            raise InputError(f"path: a learner state's path must be a path, got "
+                             f"{type(path).__name__} {path!r}")  # fmt: skip
         arrays, info = load_npz_with_info(path, "state.json", "learner state", "learner state")
         if info.get("format") not in STATE_FORMATS:
             raise HistoryError(f"{path} is not an ilic learner state")

@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike
 from ilic import _validation as check
 from ilic.errors import HistoryError, IlicError, InputError, Interrupted, SafeguardWarning
 from ilic.interruption import stopping_on_signals
-from ilic.io.history import Checkpoints, History, Precision, check_save_target
+from ilic.io.history import PRECISIONS, Checkpoints, History, Precision, check_save_target
 from ilic.io.logs import TrialLog
 from ilic.laws.base import UpdateLaw, warn_on_mismatch
 from ilic.laws.measurement import Measurement
@@ -201,6 +201,13 @@ def learn(
         raise InputError(f"on_trial must be a function of the history, got {on_trial!r}")
     if measurement is not None:
         check.instance(measurement, Measurement, "measurement", "an ilic Measurement")
+    if trial_runner is not None and not callable(trial_runner):
+        raise InputError(f"trial_runner must be a function (setup, m, k) -> TrialRecord, got "
+                         f"{type(trial_runner).__name__} {trial_runner!r}")  # fmt: skip
+    if limits is not None:
+        check.instance(limits, Limits, "limits", "an ilic Limits or None")
+    if precision not in PRECISIONS:
+        raise InputError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
     if path is not None:
         check.instance(path, str | os.PathLike, "path", "a path")
         check_save_target(path)

@@ -6,7 +6,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from ilic.analysis.eq17 import ContractionProfile, eq17_profile
+from ilic import _validation as check
+from ilic.analysis.eq17 import ContractionProfile, check_analysis, eq17_profile
 from ilic.analysis.monotonic import MonotonicityReport, monotonic_convergence
 from ilic.laws.eq16 import LearningLaw, ModelBasedGain
 from ilic.sim.record import TrialRecord
@@ -84,6 +85,12 @@ def check_gains(
     encoders), the monotonic check linearised along its recorded state and feedforward.
     ``order`` is eq. 17's induced norm; ``source`` (e.g. ``{"file": ..., "trial": k}``) is
     kept in :attr:`GainCheck.trajectory`."""
+    check_analysis(setup, law, needs_law=True)
+    check.instance(monotonic, bool, "monotonic", "True or False")
+    if record is not None:
+        check.instance(record, TrialRecord, "record", "an ilic.TrialRecord or None")
+    if source is not None:
+        check.instance(source, dict, "source", "a dict or None")
     q = None if record is None else record.q_measured
     profile = eq17_profile(setup, law, q, order=order)
     report = monotonic_convergence(setup, law, record) if monotonic else None

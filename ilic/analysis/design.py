@@ -12,7 +12,12 @@ import numpy as np
 import pinocchio as pin
 
 from ilic import _validation as check
-from ilic.analysis.eq17 import eq17_profile, plant_matrices_along, trajectory_samples
+from ilic.analysis.eq17 import (
+    check_analysis,
+    eq17_profile,
+    plant_matrices_along,
+    trajectory_samples,
+)
 from ilic.analysis.monotonic import monotonic_convergence
 from ilic.errors import InputError
 from ilic.io.text import format_matrix
@@ -32,6 +37,9 @@ def design_constant_gain(
 ) -> tuple[np.ndarray, float]:
     """A constant L (design a) that minimises max p of eq. 17 (task-space p_w for a
     redundant arm) over the trajectory; returns (L, achieved max). Diagonal L needs m = n."""
+    check_analysis(setup)
+    check.instance(diagonal, bool, "diagonal", "True or False")
+    samples = check.integer(samples, "samples", 1)
     q_all = trajectory_samples(setup, trajectory)
     n, m = setup.robot.nv, setup.task.dim
     if diagonal and m != n:
@@ -120,8 +128,9 @@ def matched_pd_gains(setup: Setup, q: np.ndarray | None = None) -> FeedbackGains
     Otherwise K_p = M̄ J̄⁺M_m⁻¹K_m J̄ and K_v = M̄ J̄⁺M_m⁻¹C_m J̄, symmetrised (for X = q:
     M̄ M_m⁻¹K_m), with, for a redundant arm, a null-space stiffness of the mean diagonal.
     Either way m → w is then ≈ −M_m M⁻¹ (J = I), a constant (docs/eq17_long_trials.md)."""
+    check_analysis(setup)
     ref = setup.joint_samples.position
-    q_bar = ref[len(ref) // 2] if q is None else np.asarray(q, dtype=float)
+    q_bar = ref[len(ref) // 2] if q is None else check.vector(q, setup.robot.nv, "q")
     mass = setup.robot.mass_matrix(q_bar)
     inverse_target = np.linalg.inv(setup.impedance.inertia)
     ratio_k = setup.impedance.stiffness @ inverse_target
@@ -318,6 +327,7 @@ class GainDesign:
 
 def design_gains(setup: Setup, *, gamma: float = 0.5) -> GainDesign:
     """Proposals (design a, b, c) with their eq. 17 norms and predicted monotonic factors."""
+    check_analysis(setup)
     n, m = setup.robot.nv, setup.task.dim
     constant, p_constant = design_constant_gain(setup, diagonal=m == n)
     mono = monotonic_convergence(setup, LearningLaw(constant))

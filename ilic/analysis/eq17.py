@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ilic import _validation as check
 from ilic.environments.coupling import coupled_inertia_along
 from ilic.errors import InputError
 from ilic.laws.base import UpdateLaw
@@ -74,10 +75,34 @@ class ContractionProfile:
         ))  # fmt: skip
 
 
+#: The induced norms eq. 17 can use (numpy's ``ord`` of a matrix).
+NORM_ORDERS = (1, 2, -1, -2, np.inf, -np.inf, "fro", "nuc")
+
+
+def check_analysis(setup: object, law: object = None, *, needs_law: bool = False) -> None:
+    """Refuse a ``setup`` that is not an ilic.Setup and (with ``needs_law``) a ``law`` that is
+    not a learning law with gains along a trajectory."""
+    check.instance(setup, Setup, "setup", "an ilic.Setup")
+    if needs_law and not callable(getattr(law, "gains_along", None)):
+        raise InputError(f"law must be an ilic.LearningLaw (eq. 16's constant or model-based L), "
+                         f"got {type(law).__name__} {law!r}")  # fmt: skip
+
+
+def check_order(order: object) -> float | str:
+    """Eq. 17's induced norm: one of :data:`NORM_ORDERS`."""
+    if isinstance(order, bool) or order not in NORM_ORDERS:
+        shown = ", ".join(repr(o) for o in NORM_ORDERS)
+        raise InputError(f"order must be one of {shown} (numpy's matrix norms), got {order!r}")
+    return order  # type: ignore[return-value]
+
+
 def trajectory_samples(setup: Setup, trajectory: TrialRecord | np.ndarray | None) -> np.ndarray:
     if trajectory is None:
         return setup.joint_samples.position
-    q = trajectory.q if isinstance(trajectory, TrialRecord) else np.asarray(trajectory, float)
+    if isinstance(trajectory, TrialRecord):
+        q = trajectory.q
+    else:
+        q = check.finite_array(trajectory, "trajectory")
     if q.ndim != 2 or q.shape[1] != setup.robot.nv:
         raise InputError(f"trajectory must have shape (N, {setup.robot.nv}), got {q.shape}")
     if not np.all(np.isfinite(q)):
@@ -119,6 +144,10 @@ def eq17_profile(
     """Eq. 17 at every sample of ``trajectory`` (a record, an (N, n) array of q, or the
     reference q_d). ``order`` is the induced norm (numpy ``ord``: 2, 1, inf, 'fro').
     ``robot`` evaluates M(q) on another model (e.g. with mass errors) than L was built on."""
+    check_analysis(setup, law, needs_law=True)
+    order = check_order(order)
+    if robot is not None:
+        check.instance(robot, RobotModel, "robot", "an ilic.RobotModel or None")
     q_all = trajectory_samples(setup, trajectory)
     n, m = setup.robot.nv, setup.task.dim
     time = np.arange(len(q_all)) / setup.settings.sampling_rate

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ilic import _validation as check
 from ilic.analysis.linearization import Linearization, linearize
 from ilic.errors import InputError
 from ilic.laws.eq16 import LearningLaw
@@ -124,6 +125,16 @@ def monotonic_convergence(
     linearization: Linearization | None = None,
 ) -> MonotonicityReport:
     """Predict whether eq. 16 (with its Q-filter) makes w fall monotonically."""
+    from ilic.analysis.eq17 import check_analysis
+
+    check_analysis(setup)
+    if not callable(getattr(law, "gain_at", None)):
+        raise InputError(f"law must be an ilic.LearningLaw, got {type(law).__name__} {law!r}")
+    if record is not None:
+        check.instance(record, TrialRecord, "record", "an ilic.TrialRecord or None")
+    segments = check.integer(segments, "segments", 1)
+    if frequencies_hz is not None:
+        frequencies_hz = check.finite_array(frequencies_hz, "frequencies_hz")
     lin = linearization or linearize(setup, record, segments=segments)
     freqs = default_frequencies(setup) if frequencies_hz is None else np.asarray(frequencies_hz)
     n, m_dim = setup.robot.nv, setup.task.dim

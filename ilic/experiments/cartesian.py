@@ -47,6 +47,7 @@ from typing import Any
 
 import numpy as np
 
+from ilic import _validation as check
 from ilic.experiments.contact import (
     DAMPING_RATIO,
     NATURAL_FREQUENCY,
@@ -109,10 +110,10 @@ def _table(
 ) -> Experiment:
     return load_experiment(
         bundled_experiment(name),
-        trial__sampling_rate=float(sampling_rate),
-        trial__substeps=int(substeps),
-        reference__time_scale=float(time_scale),
-        law__gamma=float(learning_rate),
+        trial__sampling_rate=check.positive(sampling_rate, "sampling_rate", "Hz"),
+        trial__substeps=check.integer(substeps, "substeps", 1),
+        reference__time_scale=check.positive(time_scale, "time_scale"),
+        law__gamma=check.positive(learning_rate, "learning_rate"),
     )
 
 

@@ -113,7 +113,7 @@ def waypoint_path(points: ArrayLike, duration: float | None = None) -> Piecewise
         i = int(np.argmax(np.diff(times) <= 0)) + 1
         raise InputError(f"waypoint times must increase, got t = {times[i]:g} s after "
                          f"{times[i - 1]:g} s (row {i})")  # fmt: skip
-    end = float(times[-1]) if duration is None else float(duration)
+    end = float(times[-1]) if duration is None else check.scalar(duration, "duration", "s")
     if end < times[-1]:
         raise InputError(f"duration {end:g} s ends before the last waypoint at {times[-1]:g} s")
     columns = [list(zip(times, table[:, j], strict=True)) for j in range(1, table.shape[1])]
@@ -137,13 +137,14 @@ class TableTask:
 
     def __post_init__(self) -> None:
         for name in ("start", "slide"):
-            value = np.asarray(getattr(self, name), dtype=float)
-            if value.shape != (2,) or not np.all(np.isfinite(value)):
+            value = check.finite_array(getattr(self, name), name)
+            if value.shape != (2,):
                 raise InputError(f"{name} must be a finite (x, y) pair [m], got {value.tolist()}")
             object.__setattr__(self, name, value)
+        object.__setattr__(self, "table_height", check.scalar(self.table_height, "table_height",
+                                                              "m"))  # fmt: skip
         for name in ("approach_height", "press_depth"):
-            if not getattr(self, name) > 0:
-                raise InputError(f"{name} must be > 0 m, got {getattr(self, name)}")
+            object.__setattr__(self, name, check.positive(getattr(self, name), name, "m"))
 
     def waypoints(self, time_scale: float = 1.0) -> np.ndarray:
         """Rows (t [s], x, y, z [m]) of the press-and-slide, for :func:`waypoint_path`."""

@@ -38,6 +38,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from ilic import _validation as check
 from ilic.environments.compliant_surface import CompliantSurface
 from ilic.errors import InputError
 from ilic.experiments.experiment import Experiment
@@ -116,6 +117,8 @@ def tt3000_paper(
     ``law`` is ``"plant_inversion"`` (default) or ``"eq16"`` (module docstring)."""
     if law not in LAWS:
         raise InputError(f"law must be one of {', '.join(LAWS)}, got {law!r}")
+    plane_z1 = check.scalar(plane_z1, "plane_z1", "m")
+    substeps = check.integer(substeps, "substeps", 1)
     robot = load_robot("tt3000")
     plane = CompliantSurface([1.0, 0.0, 0.0], plane_z1, PLANE_STIFFNESS, PLANE_DAMPING)
     if law == "eq16":

@@ -32,6 +32,7 @@ from typing import Any, Literal, overload
 
 import numpy as np
 
+from ilic import _validation as check
 from ilic.errors import HistoryError, InputError, OutputError
 from ilic.io import strict_json
 from ilic.io.files import remove_stale_temporaries, write_atomically
@@ -558,9 +559,17 @@ class Checkpoints:
         share: float | None = None,
         precision: Precision = "double",
     ) -> None:
+        if isinstance(paths, str | bytes | os.PathLike) or not isinstance(paths, Sequence):
+            raise InputError(f"paths must be a list of history paths, got "
+                             f"{type(paths).__name__} {paths!r}")  # fmt: skip
+        for p in paths:
+            if not isinstance(p, str | os.PathLike):
+                raise InputError(f"paths must be a list of history paths, got "
+                                 f"{type(p).__name__} {p!r} in it")  # fmt: skip
         self.paths = [Path(p) for p in paths]
         if share is None:
             share = 0.1 if any(_is_single_file(p) for p in self.paths) else 1.0
+        share = check.scalar(share, "share")
         if not 0 < share <= 1:
             raise InputError(f"share must be in (0, 1], got {share}")
         if precision not in PRECISIONS:

@@ -42,5 +42,9 @@ def _refuse_constant(name: str) -> None:
 
 
 def loads(text: str | bytes) -> Any:
-    """Parse standard JSON; ``NaN``, ``Infinity`` and ``-Infinity`` are a ValueError."""
-    return json.loads(text, parse_constant=_refuse_constant)
+    """Parse standard JSON; ``NaN``, ``Infinity`` and ``-Infinity`` are a ValueError, and so
+    is a document nested too deeply for the parser (a RecursionError otherwise)."""
+    try:
+        return json.loads(text, parse_constant=_refuse_constant)
+    except RecursionError:
+        raise ValueError("JSON nested too deeply to read") from None

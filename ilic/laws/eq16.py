@@ -120,6 +120,11 @@ class ModelBasedGain:
     gamma: float = 0.5
 
     def __post_init__(self) -> None:
+        check.instance(self.task, TaskSpace, "task", "an ilic.TaskSpace (e.g. ilic.JointSpace)")
+        check.instance(self.impedance, TargetImpedance, "impedance", "an ilic.TargetImpedance")
+        if self.environment is not None:
+            check.instance(self.environment, Environment, "environment",
+                           "an ilic.Environment or None")  # fmt: skip
         gamma = check.scalar(self.gamma, "gamma")
         if not 0 < gamma < 2:
             raise InputError(f"gamma must be in (0, 2) for |1 - gamma| < 1, got {gamma}")

@@ -53,6 +53,9 @@ class TrackingLaw:
     delay_samples: int = 0
 
     def __post_init__(self) -> None:
+        check.instance(self.task, TaskSpace, "task", "an ilic.TaskSpace (e.g. ilic.JointSpace)")
+        if self.q_filter is not None:
+            check.instance(self.q_filter, QFilter, "q_filter", "an ilic.QFilter or None")
         n = self.task.robot.nv
         object.__setattr__(self, "delay_samples", check_delay(self.delay_samples))
         for name, label in (("proportional", "Γ_p"), ("derivative", "Γ_d")):

@@ -16,7 +16,7 @@ A batch measured faster this way than stepping all trials together through Pinoc
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -55,6 +55,11 @@ def run_each(
     threads: int | None,
 ) -> list[TrialRecord | IlicError]:
     """Each setup's record, or the IlicError its trial raised."""
+    for name, value in (("setups", setups), ("feedforwards", feedforwards)):
+        if value is not None and (isinstance(value, str | bytes | Mapping)
+                                  or not isinstance(value, Sequence | np.ndarray)):  # fmt: skip
+            raise InputError(f"{name} must be a list (one per setup), got "
+                             f"{type(value).__name__} {value!r}")  # fmt: skip
     if not setups:
         raise InputError("setups must not be empty")
     if feedforwards is None:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ilic import _validation as check
 from ilic.errors import IlicError, InputError
 from ilic.sim.setup import Setup
 
@@ -45,6 +46,9 @@ def ideal_response(
     """Integrate eqs. 21–22 for the setup's impedance, environment and task reference."""
     if not isinstance(setup, Setup):
         raise InputError(f"setup must be an ilic.Setup, got {type(setup).__name__} {setup!r}")
+    rtol, atol = check.positive(rtol, "rtol"), check.positive(atol, "atol")
+    if max_step is not None:
+        max_step = check.positive(max_step, "max_step", "s")
     impedance, env = setup.impedance, setup.realised_environment
     m = impedance.dim
     time = setup.settings.time

@@ -132,6 +132,9 @@ class InertialDifferences:
     payload: Payload | None = None
 
     def __post_init__(self) -> None:
+        if isinstance(self.links, str | bytes) or not isinstance(self.links, Sequence):
+            raise InputError(f"plant.inertia.links must be a list of LinkDifference entries, got "
+                             f"{type(self.links).__name__} {self.links!r}")  # fmt: skip
         links = tuple(self.links)
         for entry in links:
             if not isinstance(entry, LinkDifference):

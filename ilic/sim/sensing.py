@@ -191,6 +191,11 @@ class Sensing:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        for name, kind in (("encoders", EncoderQuantizer), ("force_noise", ForceSensorNoise)):
+            value = getattr(self, name)
+            if value is not None:
+                check.instance(value, kind, name, f"an ilic.sim.{kind.__name__} or None")
+        object.__setattr__(self, "seed", check.integer(self.seed, "seed", 0))
         if self.velocity_cutoff_hz is not None:
             value = check.positive(self.velocity_cutoff_hz, "velocity_cutoff_hz", "Hz")
             object.__setattr__(self, "velocity_cutoff_hz", value)

@@ -3,12 +3,14 @@ and Section 4's perturbations drawn for that trial, validated once for every eng
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from ilic import _validation as check
+from ilic.errors import InputError
 from ilic.sim.sensing import Sensing
 from ilic.sim.setup import Setup
 
@@ -52,6 +54,13 @@ def trial_inputs(
     if initial_state is None:
         q, v = setup.initial_state
     else:
+        if (
+            isinstance(initial_state, str | bytes)
+            or not isinstance(initial_state, Sequence)
+            or (len(initial_state) != 2)
+        ):
+            raise InputError(f"initial_state must be a pair (q, v), got "
+                             f"{type(initial_state).__name__} {initial_state!r}")  # fmt: skip
         q = check.vector(initial_state[0], n, "initial_state[0] (q)")
         v = check.vector(initial_state[1], n, "initial_state[1] (v)")
     q, v = q.copy(), v.copy()

@@ -39,6 +39,7 @@ class TaskSpace(ABC):
     full_axis_names: tuple[str, ...]
 
     def __init__(self, robot: RobotModel, axes: Sequence[int | str] | None = None) -> None:
+        check_robot(robot)
         self.robot = robot
         self.axes = self._select(axes)
         self._rows = list(self.axes)  # fancy index (a tuple would index dimensions)
@@ -146,22 +147,38 @@ class TaskSpace(ABC):
             return tuple(range(len(names)))
         if isinstance(axes, str | int):
             axes = [axes]
+        if not isinstance(axes, Sequence | np.ndarray):
+            raise InputError(f"axes must be a list of axis names or indices, got "
+                             f"{type(axes).__name__} {axes!r}")  # fmt: skip
         chosen: list[int] = []
         for axis in axes:
             if isinstance(axis, str):
                 if axis not in names:
-                    raise InputError(f"unknown axis {axis!r}; axes: {', '.join(names)}")
+                    raise InputError(f"axes: unknown axis {axis!r}; axes: {', '.join(names)}")
                 chosen.append(names.index(axis))
             elif isinstance(axis, int | np.integer) and 0 <= int(axis) < len(names):
                 chosen.append(int(axis))
             else:
-                raise InputError(f"axis index must be in 0..{len(names) - 1}, got {axis!r}")
+                raise InputError(f"axes: an axis index must be in 0..{len(names) - 1}, got "
+                                 f"{axis!r}")  # fmt: skip
         if not chosen or len(set(chosen)) != len(chosen):
             raise InputError(f"axes must be a non-empty selection without repeats, got {axes!r}")
         return tuple(chosen)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.robot.name!r}, axes={list(self.axis_names)})"
+
+
+def check_robot(robot: object) -> None:
+    """Refuse a ``robot`` that is not a :class:`~ilic.robot.RobotModel`."""
+    check.instance(robot, RobotModel, "robot", "an ilic.RobotModel (ilic.load_robot)")
+
+
+def check_frame(robot: RobotModel, frame: object) -> int:
+    """The index of ``frame`` of ``robot`` (both checked: a RobotModel, a frame's name)."""
+    check_robot(robot)
+    check.instance(frame, str, "frame", "a frame's name (str)")
+    return robot.frame_id(frame)  # type: ignore[arg-type]
 
 
 def update_kinematics(

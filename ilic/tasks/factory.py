@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ilic.errors import InputError
 from ilic.robot import RobotModel
-from ilic.tasks.base import TaskSpace
+from ilic.tasks.base import TaskSpace, check_robot
 from ilic.tasks.frame_pose import FramePose
 from ilic.tasks.frame_position import FramePosition
 from ilic.tasks.joint_space import JointSpace
@@ -13,8 +13,10 @@ from ilic.tasks.joint_space import JointSpace
 def make_task_space(robot: RobotModel, spec: str) -> TaskSpace:
     """A task space from a string: ``joint``, ``frame:NAME`` (position),
     ``frame:NAME:position`` or ``frame:NAME:pose``; append ``@x,z`` to select axes."""
+    check_robot(robot)
     if not isinstance(spec, str):
-        raise InputError(f"task must be text such as 'joint' or 'frame:NAME', got {spec!r}")
+        raise InputError(f"spec: a task must be text such as 'joint' or 'frame:NAME', got "
+                         f"{spec!r}")  # fmt: skip
     text, _, axes_text = spec.partition("@")
     axes = [a.strip() for a in axes_text.split(",")] if axes_text else None
     parts = text.split(":")
@@ -27,6 +29,6 @@ def make_task_space(robot: RobotModel, spec: str) -> TaskSpace:
         if kind == "pose":
             return FramePose(robot, parts[1], axes)
     raise InputError(
-        f"task space must be 'joint', 'frame:NAME', 'frame:NAME:position' or "
+        f"spec: a task space must be 'joint', 'frame:NAME', 'frame:NAME:position' or "
         f"'frame:NAME:pose' (optionally '@axis,axis'), got {spec!r}"
     )

@@ -11,7 +11,7 @@ from numpy.typing import ArrayLike
 from ilic import _validation as check
 from ilic.errors import InputError
 from ilic.robot import RobotModel
-from ilic.tasks.base import LOCAL, WORLD_ALIGNED, TaskSpace, update_kinematics
+from ilic.tasks.base import LOCAL, WORLD_ALIGNED, TaskSpace, check_frame, update_kinematics
 
 
 class FramePose(TaskSpace):
@@ -33,7 +33,7 @@ class FramePose(TaskSpace):
         reference_rotation: ArrayLike | None = None,
     ) -> None:
         self.frame = frame
-        self.frame_id = robot.frame_id(frame)
+        self.frame_id = check_frame(robot, frame)
         if reference_rotation is None:
             model, data = robot.model, robot.data
             pin.framesForwardKinematics(model, data, robot.neutral())

@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 
 from ilic.robot import RobotModel
-from ilic.tasks.base import WORLD_ALIGNED, TaskSpace, update_kinematics
+from ilic.tasks.base import WORLD_ALIGNED, TaskSpace, check_frame, update_kinematics
 
 
 class FramePosition(TaskSpace):
@@ -20,7 +20,7 @@ class FramePosition(TaskSpace):
         self, robot: RobotModel, frame: str, axes: Sequence[int | str] | None = None
     ) -> None:
         self.frame = frame
-        self.frame_id = robot.frame_id(frame)
+        self.frame_id = check_frame(robot, frame)
         super().__init__(robot, axes)
 
     @property

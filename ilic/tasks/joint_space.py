@@ -7,13 +7,14 @@ from collections.abc import Sequence
 import numpy as np
 
 from ilic.robot import RobotModel
-from ilic.tasks.base import TaskSpace
+from ilic.tasks.base import TaskSpace, check_robot
 
 
 class JointSpace(TaskSpace):
     """X = q: the joint-space task of the paper's experiment (eq. 59), J = I."""
 
     def __init__(self, robot: RobotModel, axes: Sequence[int | str] | None = None) -> None:
+        check_robot(robot)
         self.full_axis_names = tuple(robot.joint_names)
         super().__init__(robot, axes)
 
