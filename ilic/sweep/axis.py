@@ -51,6 +51,9 @@ class Axis:
         index = self.index
         if isinstance(index, int) and not isinstance(index, bool):
             index = (index,)
+        if not isinstance(index, list | tuple):
+            raise SweepError(f"{where}: index must be an integer >= 0 (entry of a list) or [i, j] "
+                             f"(entry of a matrix), got {index!r}")  # fmt: skip
         index = tuple(index)
         if len(index) > 2 or not all(
             isinstance(i, int) and not isinstance(i, bool) and i >= 0 for i in index
@@ -64,7 +67,9 @@ class Axis:
         if self.values is not None:
             if ranged:
                 raise SweepError(f"{where}: give values, or low and high (and count), not both")
-            if isinstance(self.values, str | bytes | dict):
+            if isinstance(self.values, str | bytes | dict) or not isinstance(
+                self.values, list | tuple | np.ndarray
+            ):
                 raise SweepError(f"{where}: values must be a list, got {self.values!r}")
             values = tuple(self.values)
             if not values:
