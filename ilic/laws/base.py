@@ -90,3 +90,32 @@ def warn_on_mismatch(setup: Setup, law: UpdateLaw, where: str = "") -> None:
     message = mismatch(setup) if mismatch is not None else None
     if message is not None:
         warnings.warn(f"{where}{message}", UserWarning, stacklevel=3)
+
+
+def check_parts(law: object) -> None:
+    """Refuse a law's ``task``, ``impedance``, ``gains`` and ``q_filter`` (those it has) of
+    the wrong type, naming the field."""
+    from ilic import _validation as check
+    from ilic.impedance import TargetImpedance
+    from ilic.laws.q_filter import QFilter
+    from ilic.sim.setup import FeedbackGains
+    from ilic.tasks.base import TaskSpace
+
+    for name, kind, expected in (
+        ("task", TaskSpace, "an ilic.TaskSpace (e.g. ilic.JointSpace)"),
+        ("impedance", TargetImpedance, "an ilic.TargetImpedance"),
+        ("gains", FeedbackGains, "an ilic.FeedbackGains"),
+    ):
+        if hasattr(law, name):
+            check.instance(getattr(law, name), kind, name, expected)
+    q_filter = getattr(law, "q_filter", None)
+    if q_filter is not None:
+        check.instance(q_filter, QFilter, "q_filter", "an ilic.QFilter or None")
+
+
+def check_setup(setup: object) -> None:
+    """Refuse a ``setup`` that is not an ilic.Setup (the laws' ``for_setup``)."""
+    from ilic import _validation as check
+    from ilic.sim.setup import Setup
+
+    check.instance(setup, Setup, "setup", "an ilic.Setup")

@@ -19,7 +19,7 @@ from ilic.environments.coupling import coupled_inertia_along
 from ilic.environments.free_space import FreeSpace
 from ilic.errors import InputError
 from ilic.impedance import TargetImpedance
-from ilic.laws.base import apply_lead, check_delay
+from ilic.laws.base import apply_lead, check_delay, check_setup
 from ilic.laws.measurement import MeasuredTrial
 from ilic.laws.q_filter import QFilter
 from ilic.sim.setup import Setup
@@ -137,6 +137,7 @@ class ModelBasedGain:
     @classmethod
     def for_setup(cls, setup: Setup, gamma: float = 0.5) -> ModelBasedGain:
         """The gain on a setup's nominal robot, task, target and environment."""
+        check_setup(setup)
         return cls(setup.task, setup.impedance, setup.environment, gamma)
 
     def __call__(self, q: np.ndarray) -> np.ndarray:

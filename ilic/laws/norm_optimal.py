@@ -32,7 +32,7 @@ import numpy as np
 from ilic import _validation as check
 from ilic.errors import InputError
 from ilic.impedance import TargetImpedance
-from ilic.laws.base import apply_lead, check_delay, loop_differences
+from ilic.laws.base import apply_lead, check_delay, check_parts, check_setup, loop_differences
 from ilic.laws.lifted_loop import (
     LiftedLoop,
     jacobians_along,
@@ -95,6 +95,7 @@ class NormOptimalLaw:
     sliding_speed: float = SLIDING_SPEED
 
     def __post_init__(self) -> None:
+        check_parts(self)
         m, n = self.task.dim, self.task.robot.nv
         object.__setattr__(self, "delay_samples", check_delay(self.delay_samples))
         if self.impedance.dim != m:
@@ -152,6 +153,7 @@ class NormOptimalLaw:
         """The law on a setup's nominal robot, target, gains and task, with Q =
         ``error_weight`` (default I) and R from :func:`default_change_weight` (ρ =
         ``regularization``, ν = ``null_space_weight``)."""
+        check_setup(setup)
         m = setup.task.dim
         q_weight = check.symmetric_positive_definite(
             np.eye(m) if error_weight is None else error_weight, m, "error_weight (Q)",

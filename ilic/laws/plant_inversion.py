@@ -45,7 +45,7 @@ from numpy.typing import ArrayLike
 from ilic import _validation as check
 from ilic.errors import InputError
 from ilic.impedance import TargetImpedance
-from ilic.laws.base import apply_lead, check_delay, loop_differences
+from ilic.laws.base import apply_lead, check_delay, check_parts, check_setup, loop_differences
 from ilic.laws.measurement import MeasuredTrial
 from ilic.laws.q_filter import QFilter
 from ilic.laws.surface_identification import SurfaceIdentification
@@ -175,6 +175,7 @@ class PlantInversionLaw:
     delay_samples: int = 0
 
     def __post_init__(self) -> None:
+        check_parts(self)
         object.__setattr__(self, "delay_samples", check_delay(self.delay_samples))
         rate = check.positive(self.rate, "rate (γ)", "")
         if rate >= 2:
@@ -214,6 +215,7 @@ class PlantInversionLaw:
         delay_samples: int = 0,
     ) -> PlantInversionLaw:
         """The law for a setup's target, gains and task; M̂ defaults to the URDF model's M(q)."""
+        check_setup(setup)
         return cls(
             setup.impedance,
             setup.gains,

@@ -26,7 +26,7 @@ import numpy as np
 
 from ilic import _validation as check
 from ilic.errors import InputError
-from ilic.laws.base import apply_lead, check_delay
+from ilic.laws.base import apply_lead, check_delay, check_setup
 from ilic.laws.lifted_loop import jacobians_along
 from ilic.laws.measurement import MeasuredTrial
 from ilic.laws.q_filter import QFilter
@@ -74,6 +74,7 @@ class TrackingLaw:
         delay_samples: int = 0,
     ) -> TrackingLaw:
         """Γ_p = ``rate`` K_p and Γ_d = ``rate`` K_v of the setup's PD loop, ``rate`` in (0, 1]."""
+        check_setup(setup)
         rate = check.positive(rate, "rate")
         if rate > 1:
             raise InputError(f"rate must be in (0, 1] (a share of the PD gains), got {rate}")

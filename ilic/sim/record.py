@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ilic.errors import InputError
+
 #: Per-sample arrays of a trial, in the order they are saved.
 TRIAL_ARRAYS = (
     "q", "v", "a", "x", "xd", "xdd", "force", "u", "m", "w", "w_measured", "contact",
@@ -63,6 +65,22 @@ class TrialRecord:
     saturated: np.ndarray | None = None
 
     def __post_init__(self) -> None:
+        for name in ("time", *TRIAL_ARRAYS):
+            value = getattr(self, name)
+            if value is None and name in OPTIONAL_ARRAYS:
+                continue
+            if isinstance(value, np.ndarray):
+                continue
+            array = None
+            if value is not None and not isinstance(value, str | bytes | dict):
+                try:
+                    array = np.asarray(value)
+                except (TypeError, ValueError):
+                    array = None
+            if array is None or array.ndim == 0 or array.dtype.kind not in "fiub":
+                raise InputError(f"TrialRecord.{name} must be an array of numbers, got "
+                                 f"{type(value).__name__} {value!r}"[:200])  # fmt: skip
+            object.__setattr__(self, name, array)
         if self.applied is None:
             object.__setattr__(self, "applied", self.u)
         if self.saturated is None:
