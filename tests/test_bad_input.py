@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import math
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -303,6 +304,9 @@ def api_cases() -> list[tuple]:
     far = np.array(q)
     far[30, 0] = 50.0
     a = ilic.analysis
+    record = ilic.run_trial(setup)
+    inversion = ilic.PlantInversionLaw.for_setup(setup, 0.5)
+    optimal = ilic.NormOptimalLaw.for_setup(setup)
     return [
         # (what, the IlicError subclass, a pattern the message must match)
         (lambda: TableTask(start="ab", slide=[0.1, 0.0], table_height=0.2), InputError,
@@ -436,6 +440,20 @@ def api_cases() -> list[tuple]:
          "LearningLaw"),
         (lambda: a.monotonic_convergence(setup, law, segments=math.nan), InputError,
          "segments must be an integer"),
+        (lambda: replace(record, q="q"), InputError, "TrialRecord.q must be an array of numbers"),
+        (lambda: replace(record, force=["a", "b"]), InputError, "TrialRecord.force must be an "),
+        (lambda: replace(record, time=None), InputError, "TrialRecord.time must be an array"),
+        (lambda: ilic.PlantInversionLaw.for_setup(None), InputError, "setup must be an ilic."
+         "Setup"),
+        (lambda: ilic.NormOptimalLaw.for_setup("setup"), InputError, "setup must be an ilic."),
+        (lambda: ilic.TrackingLaw.for_setup(["a"]), InputError, "setup must be an ilic.Setup"),
+        (lambda: ilic.ModelBasedGain.for_setup(math.nan), InputError, "setup must be an ilic."),
+        (lambda: replace(inversion, gains="1,2,3"), InputError, "gains must be an ilic."
+         "FeedbackGains"),
+        (lambda: replace(inversion, q_filter=5.0), InputError, "q_filter must be an ilic.QFilter"),
+        (lambda: replace(optimal, task=None), InputError, "task must be an ilic.TaskSpace"),
+        (lambda: replace(optimal, impedance={}), InputError, "impedance must be an ilic."
+         "TargetImpedance"),
         (lambda: Axis("law.gamma", values=math.nan), SweepError, "values must be a list"),
         (lambda: Axis("law.gamma", values=(0.5,), index=None), SweepError, "index must be"),
         (lambda: make_sweep("s", "tt3000", [Axis("gains.at", values=(0.5,))]), SweepError,
