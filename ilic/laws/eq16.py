@@ -19,7 +19,7 @@ from ilic.environments.coupling import coupled_inertia_along
 from ilic.environments.free_space import FreeSpace
 from ilic.errors import InputError
 from ilic.impedance import TargetImpedance
-from ilic.laws.base import apply_lead, check_delay
+from ilic.laws.base import apply_lead, check_delay, check_setup
 from ilic.laws.measurement import MeasuredTrial
 from ilic.laws.q_filter import QFilter
 from ilic.sim.setup import Setup
@@ -120,6 +120,11 @@ class ModelBasedGain:
     gamma: float = 0.5
 
     def __post_init__(self) -> None:
+        check.instance(self.task, TaskSpace, "task", "an ilic.TaskSpace (e.g. ilic.JointSpace)")
+        check.instance(self.impedance, TargetImpedance, "impedance", "an ilic.TargetImpedance")
+        if self.environment is not None:
+            check.instance(self.environment, Environment, "environment",
+                           "an ilic.Environment or None")  # fmt: skip
         gamma = check.scalar(self.gamma, "gamma")
         if not 0 < gamma < 2:
             raise InputError(f"gamma must be in (0, 2) for |1 - gamma| < 1, got {gamma}")
@@ -132,6 +137,7 @@ class ModelBasedGain:
     @classmethod
     def for_setup(cls, setup: Setup, gamma: float = 0.5) -> ModelBasedGain:
         """The gain on a setup's nominal robot, task, target and environment."""
+        check_setup(setup)
         return cls(setup.task, setup.impedance, setup.environment, gamma)
 
     def __call__(self, q: np.ndarray) -> np.ndarray:

@@ -26,7 +26,7 @@ import numpy as np
 
 from ilic import _validation as check
 from ilic.errors import InputError
-from ilic.laws.base import apply_lead, check_delay
+from ilic.laws.base import apply_lead, check_delay, check_setup
 from ilic.laws.lifted_loop import jacobians_along
 from ilic.laws.measurement import MeasuredTrial
 from ilic.laws.q_filter import QFilter
@@ -53,6 +53,9 @@ class TrackingLaw:
     delay_samples: int = 0
 
     def __post_init__(self) -> None:
+        check.instance(self.task, TaskSpace, "task", "an ilic.TaskSpace (e.g. ilic.JointSpace)")
+        if self.q_filter is not None:
+            check.instance(self.q_filter, QFilter, "q_filter", "an ilic.QFilter or None")
         n = self.task.robot.nv
         object.__setattr__(self, "delay_samples", check_delay(self.delay_samples))
         for name, label in (("proportional", "Γ_p"), ("derivative", "Γ_d")):
@@ -71,6 +74,7 @@ class TrackingLaw:
         delay_samples: int = 0,
     ) -> TrackingLaw:
         """Γ_p = ``rate`` K_p and Γ_d = ``rate`` K_v of the setup's PD loop, ``rate`` in (0, 1]."""
+        check_setup(setup)
         rate = check.positive(rate, "rate")
         if rate > 1:
             raise InputError(f"rate must be in (0, 1] (a share of the PD gains), got {rate}")
