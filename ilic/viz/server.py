@@ -6,7 +6,10 @@ page the scene it holds, and takes drawing commands on a ZeroMQ socket.
 Meshcat's own bridge listens on every interface whatever host it is given (its tornado
 application ignores the host); this one listens on ``host`` only, 127.0.0.1 by default,
 and its ZeroMQ socket always on 127.0.0.1. Anyone who reaches the page can watch the
-scene, so serving beyond this machine is a choice (``host``), never a default.
+scene, so serving beyond this machine is a choice (``host``), never a default. Every
+request must name, in its ``Host`` header, a host the server was bound for
+(:class:`HostCheck`; others get 403, so a page on a hostile name that resolves to
+127.0.0.1 gets nothing), and the subprocess ends when the process that started it does.
 
 Run as ``python -m ilic.viz.server`` it is that subprocess.
 """
@@ -19,13 +22,16 @@ import errno
 import ipaddress
 import os
 import queue
+import signal
 import socket
 import subprocess
 import sys
 import tempfile
 import threading
+import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from ilic.errors import InputError, ViewerError
 
@@ -117,6 +123,60 @@ def port_in_use(port: int, host: str = "127.0.0.1") -> bool:
     return False
 
 
+#: Host names every server accepts in a request's ``Host`` header: this machine's loopback.
+LOOPBACK_NAMES = frozenset({"localhost", "127.0.0.1", "::1"})
+
+
+def host_name(header: str) -> str | None:
+    """The name in a ``Host`` header (``name``, ``name:port``, ``[v6]`` or ``[v6]:port``),
+    lower case and without a trailing dot; None if the header is malformed."""
+    header = header.strip()
+    if header.startswith("["):
+        name, bracket, port = header[1:].partition("]")
+        if not bracket or (port and not (port[0] == ":" and port[1:].isdigit())):
+            return None
+    else:
+        name, colon, port = header.partition(":")
+        if colon and not port.isdigit():
+            return None
+    name = name.lower().rstrip(".")
+    return name or None
+
+
+def _ip(name: str) -> ipaddress.IPv4Address | ipaddress.IPv6Address | None:
+    try:
+        return ipaddress.ip_address(name.split("%")[0])
+    except ValueError:
+        return None
+
+
+class HostCheck:
+    """Which ``Host`` headers a server bound to ``host`` serves, whatever the port: the
+    loopback names (:data:`LOOPBACK_NAMES`), ``host`` as given and its addresses; bound to
+    every interface (0.0.0.0, ::), also any IP address and this machine's host name. A DNS
+    name that only resolves here (DNS rebinding) is refused."""
+
+    def __init__(self, host: str) -> None:
+        bound = host.strip("[]").lower().rstrip(".")
+        ip = _ip(bound)
+        self.everywhere = ip is not None and ip.is_unspecified
+        self.names = set(LOOPBACK_NAMES) | {bound}
+        if self.everywhere:
+            self.names |= {socket.gethostname().lower(), socket.getfqdn().lower()}
+        else:
+            self.names |= set(addresses(host))
+
+    def __call__(self, header: str | None) -> bool:
+        """Whether a request with this ``Host`` header is served."""
+        name = host_name(header or "")
+        if name is None:
+            return False
+        if name in self.names:
+            return True
+        ip = _ip(name)
+        return ip is not None and (self.everywhere or str(ip) in self.names)
+
+
 def url_host(host: str) -> str:
     """``host`` as it is written in a URL (an IPv6 address in brackets)."""
     return f"[{host}]" if ":" in host and not host.startswith("[") else host
@@ -135,7 +195,10 @@ def start_server(
         raise ViewerError(f"port {port} on {host} is in use; choose another port")
     handle, log_name = tempfile.mkstemp(prefix="ilic-meshcat-", suffix=".log")
     log = Path(log_name)
-    command = [sys.executable, "-m", "ilic.viz.server", "--host", host]
+    command = [sys.executable, "-m", "ilic.viz.server", "--host", host,
+               "--parent", str(os.getpid())]  # fmt: skip
+    if threading.current_thread() is threading.main_thread():
+        command.append("--die-with-parent")  # Linux ties it to the starting thread
     if port is not None:
         command += ["--port", str(port)]
     with os.fdopen(handle, "wb") as stderr:
@@ -175,9 +238,33 @@ def start_server(
     return MeshcatServer(process, found["zmq_url"], found["web_url"], log)
 
 
+def _die_with(parent: int, at_once: bool) -> None:
+    """End this process when ``parent`` ends: at once through Linux's parent-death signal
+    (``at_once``: set only when the parent started it from its main thread, since Linux
+    sends it when that thread ends), and in any case within a second, seen by a thread
+    that watches this process's parent id."""
+    for sig in (signal.SIGTERM, signal.SIGHUP):  # not inherited ignored (nohup)
+        signal.signal(sig, signal.SIG_DFL)
+    if at_once and sys.platform.startswith("linux"):
+        import ctypes
+
+        with contextlib.suppress(OSError, AttributeError):
+            pr_set_pdeathsig = 1
+            ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGTERM))
+    if os.getppid() != parent:  # it ended before the signal was asked for
+        os._exit(0)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
 def _serve_main(argv: Sequence[str]) -> int:
     """The server subprocess: Meshcat's websocket bridge with the viewer's page, its web
-    port on ``--host`` only."""
+    port on ``--host`` only, every route behind the :class:`HostCheck`."""
     import argparse
 
     import tornado.web
@@ -188,8 +275,17 @@ def _serve_main(argv: Sequence[str]) -> int:
     parser = argparse.ArgumentParser(prog="python -m ilic.viz.server")
     parser.add_argument("--host", default="127.0.0.1")
     parser.add_argument("--port", type=int, default=None)
+    parser.add_argument("--parent", type=int, default=None, help="end when this process does")
+    parser.add_argument("--die-with-parent", action="store_true")
     args = parser.parse_args(argv)
+    if args.parent is not None:
+        _die_with(args.parent, args.die_with_parent)
     page = live_page_html().encode()
+    accepts = HostCheck(args.host)
+
+    class Refused(tornado.web.RequestHandler):
+        def prepare(self) -> None:
+            raise tornado.web.HTTPError(403, "host %r is not served here", self.request.host)
 
     class Page(tornado.web.RequestHandler):
         def get(self) -> None:
@@ -197,11 +293,15 @@ def _serve_main(argv: Sequence[str]) -> int:
             self.set_header("Cache-Control", "no-store")
             self.write(page)
 
+    class Application(tornado.web.Application):
+        def find_handler(self, request: Any, **kwargs: Any) -> Any:
+            if not accepts(request.headers.get("Host")):  # every route, the websocket too
+                return self.get_handler_delegate(request, Refused)
+            return super().find_handler(request, **kwargs)
+
     class Bridge(ZMQWebSocketBridge):
         def make_app(self) -> tornado.web.Application:
-            app = tornado.web.Application(
-                [(r"/static/", Page), (r"/", WebSocketHandler, {"bridge": self})]
-            )
+            app = Application([(r"/static/", Page), (r"/", WebSocketHandler, {"bridge": self})])
             listen = app.listen
             app.listen = lambda port, **options: listen(port, address=args.host, **options)
             return app
