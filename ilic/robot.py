@@ -33,7 +33,7 @@ from ilic.errors import (
     UnsupportedRobotError,
     UrdfError,
 )
-from ilic.urdf_check import UrdfReport, check_urdf
+from ilic.urdf_check import UrdfReport, check_urdf, pinned_visual_urdf
 
 #: Robots shipped with ilic, by name → URDF path inside the ``ilic.robots`` package.
 BUNDLED_ROBOTS: dict[str, str] = {"tt3000": "tt3000/tt3000.urdf"}
@@ -344,7 +344,8 @@ class RobotModel:
     # -- geometry for drawing ----------------------------------------------
     @cached_property
     def visual_model(self) -> pin.GeometryModel:
-        """Visual geometry from the URDF (loaded on first use; meshes resolved)."""
+        """Visual geometry from the URDF (loaded on first use; only meshes that
+        :func:`ilic.urdf_check.pinned_visual_urdf` accepts are read)."""
         if self.urdf_path is None:
             raise UrdfError(f"robot {self.name!r} was not loaded from a URDF: no visual geometry")
         full = (
@@ -352,9 +353,14 @@ class RobotModel:
             if self._urdf_text is not None
             else pin.buildModelFromUrdf(str(self.urdf_path))
         )
-        visual = pin.buildGeomFromUrdf(
-            full, str(self.urdf_path), pin.GeometryType.VISUAL, package_dirs=self.package_dirs
-        )
+        pinned = pinned_visual_urdf(self.urdf_path, self.package_dirs)  # checked, absolute
+        try:
+            visual = pin.buildGeomFromUrdfString(full, pinned, pin.GeometryType.VISUAL)
+        except (ValueError, RuntimeError) as e:  # a mesh the loader cannot read
+            reason = str(e).partition("message: ")[2] or str(e)  # coal's, without its hint
+            lines = [line.strip(" ;") for line in reason.splitlines()]
+            reason = "; ".join(x for x in lines if x and not x.startswith("Hint:"))
+            raise UrdfError(f"robot {self.name!r}: cannot load its visual meshes: {reason}") from e
         if not self.locked_joints:
             return visual
         locked_ids, q_locked = _locked_joint_ids(full, self.locked_joints, self.name)

@@ -528,3 +528,118 @@ def _matrix3(m: np.ndarray) -> Matrix3:
 
 def _opt_float(x: float | str | None) -> float | None:
     return None if x is None else float(x)
+
+
+# --------------------------------------------------------------------------- meshes to read
+
+#: Memory a mesh file needs once loaded and drawn, in multiples of its size (the loader's
+#: mesh, its bounding volumes and the scene's copy of the file).
+MESH_MEMORY_FACTOR = 8
+
+
+def pinned_visual_urdf(path: str | os.PathLike, package_dirs: Sequence[str | os.PathLike]) -> str:
+    """The URDF's XML with every visual mesh checked and named by its absolute path, and no
+    collision geometry: what a loader may read and nothing else.
+
+    A mesh is accepted only as a regular file inside the URDF's folder or a package folder:
+    ``package://pkg/sub`` is ``<d>/pkg/sub`` (or ``<d>/sub`` when ``d`` is named ``pkg``) for
+    ``d`` in ``package_dirs``, or ``<a>/sub`` for a folder ``a`` named ``pkg`` that holds the
+    URDF; other paths (``file://`` too) are relative to the URDF's folder. Symbolic links
+    are followed before the check; a Collada mesh's texture images obey the same rule. Other
+    URL schemes, a path outside those folders, a device or FIFO, a missing file and meshes
+    above the memory budget (:data:`MESH_MEMORY_FACTOR` times their size) are UrdfErrors.
+    """
+    from lxml import etree
+
+    from ilic import _validation as check
+
+    file = Path(os.fspath(path)).absolute()
+    try:
+        tree = etree.parse(str(file), etree.XMLParser(resolve_entities=False, no_network=True))
+    except (etree.XMLSyntaxError, OSError) as e:
+        raise UrdfError(f"cannot read URDF file {file}: {e}") from e
+    folder = Path(os.path.realpath(file.parent))
+    dirs = [Path(os.path.realpath(os.fspath(d))) for d in package_dirs]
+    total = 0
+    for link in tree.getroot().iter("link"):
+        for collision in link.findall("collision"):
+            link.remove(collision)
+        for mesh in link.findall("visual/geometry/mesh"):
+            where = f"{file}: link {link.get('name')!r} visual mesh {mesh.get('filename')!r}"
+            found = _safe_mesh(mesh.get("filename") or "", file, folder, dirs, where)
+            total += found.stat().st_size
+            if found.suffix.lower() == ".dae":
+                total += _check_textures(found, [folder, *dirs], where)
+            mesh.set("filename", str(found))
+    check.within_budget(MESH_MEMORY_FACTOR * total, f"the visual meshes of {file}")
+    return etree.tostring(tree, encoding="unicode")
+
+
+def _safe_mesh(filename: str, urdf: Path, folder: Path, dirs: Sequence[Path], where: str) -> Path:
+    """The real path of one mesh URI, checked (:func:`pinned_visual_urdf`)."""
+    if filename.startswith("package://"):
+        package, _, sub = filename[len("package://") :].partition("/")
+        candidates: list[tuple[Path, Path]] = []
+        for d in dirs:
+            candidates.append((d / package, d / package / sub))
+            if d.name == package:
+                candidates.append((d, d / sub))
+        candidates += [(a, a / sub) for a in urdf.parents if a.name == package]
+        chosen = next((c for c in candidates if os.path.lexists(c[1])), None)
+        if chosen is None:
+            raise UrdfError(f"{where}: package {package!r} or its file not found")
+        roots, candidate = [Path(os.path.realpath(chosen[0]))], chosen[1]
+    else:
+        if filename.startswith("file://"):
+            filename = unquote(filename[len("file://") :])
+        elif "://" in filename:
+            scheme = filename.partition("://")[0]
+            raise UrdfError(f"{where}: {scheme}:// meshes are not read, only local files")
+        if not filename:
+            raise UrdfError(f"{where}: the filename is empty")
+        roots, candidate = [folder, *dirs], urdf.parent / filename
+    return _inside(candidate, roots, where)
+
+
+def _inside(candidate: Path, roots: Sequence[Path], where: str) -> Path:
+    """``candidate``'s real path if it is a regular file inside one of ``roots``."""
+    import stat
+
+    real = Path(os.path.realpath(candidate))
+    if not any(real == r or r in real.parents for r in roots):
+        raise UrdfError(
+            f"{where} resolves to {real}, outside the URDF's folder and its packages; refused"
+        )
+    try:
+        mode = real.stat().st_mode
+    except OSError as e:
+        raise UrdfError(f"{where}: {real} cannot be read: {e.strerror}") from e
+    if not stat.S_ISREG(mode):
+        raise UrdfError(f"{where}: {real} is not a regular file; refused")
+    return real
+
+
+def _check_textures(dae: Path, roots: Sequence[Path], where: str) -> int:
+    """The size of the texture images a Collada mesh names (``<init_from>``, relative to
+    its folder), each checked as a mesh is; an unreadable file names none."""
+    import xml.etree.ElementTree as ElementTree
+
+    from ilic import _validation as check
+
+    check.within_budget(MESH_MEMORY_FACTOR * dae.stat().st_size, f"the mesh {dae}")
+    try:
+        root = ElementTree.parse(dae).getroot()
+    except (ElementTree.ParseError, OSError, ValueError):
+        return 0  # nothing a loader could read textures from either
+    total = 0
+    for element in root.iter():
+        if isinstance(element.tag, str) and element.tag.endswith("init_from") and element.text:
+            image = Path(element.text)
+            if not image.is_absolute():
+                image = dae.parent / image
+            texture = f"{where} texture {element.text!r}"
+            if os.path.lexists(image):
+                total += _inside(image, roots, texture).stat().st_size
+            elif not any(Path(os.path.realpath(image)).is_relative_to(r) for r in roots):
+                raise UrdfError(f"{texture} is outside the URDF's folder and its packages; refused")
+    return total
