@@ -4,6 +4,7 @@ websocket too; the server process does not outlive ``ilic view`` killed with SIG
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import socket
@@ -100,6 +101,33 @@ def alive(pid: int) -> bool:
         return False
 
 
+def listening_inodes(pid: int) -> set[str]:
+    """The inodes of the sockets ``pid`` has open that are in LISTEN (/proc/net/tcp, tcp6)."""
+    return set(listen_table()) & socket_inodes(pid)
+
+
+def socket_inodes(pid: int) -> set[str]:
+    """The inodes of the sockets ``pid`` has open (/proc/PID/fd)."""
+    found = set()
+    for fd in os.listdir(f"/proc/{pid}/fd"):
+        with contextlib.suppress(OSError):
+            target = os.readlink(f"/proc/{pid}/fd/{fd}")
+            if target.startswith("socket:["):
+                found.add(target[8:-1])
+    return found
+
+
+def listen_table() -> dict[str, int]:
+    """Inode → port of every listening TCP socket in this network namespace."""
+    table = {}
+    for name in ("tcp", "tcp6"):
+        for line in open(f"/proc/net/{name}").read().splitlines()[1:]:
+            fields = line.split()
+            if fields[3] == "0A":  # TCP_LISTEN
+                table[fields[9]] = int(fields[1].rsplit(":", 1)[1], 16)
+    return table
+
+
 def default_signals() -> None:
     """The child's signals at their defaults, whatever this test was started under (nohup)."""
     for sig in (signal.SIGHUP, signal.SIGINT, signal.SIGTERM):
@@ -133,6 +161,8 @@ def test_the_server_dies_with_ilic_view(reproduction, ignored) -> None:
         (server,) = children
         ports = [p for _, p in listening(server)]
         assert port in ports and len(ports) == 2, ports
+        sockets = listening_inodes(server)
+        assert len(sockets) == 2, sockets
     finally:
         os.kill(viewer.pid, signal.SIGKILL)
         viewer.wait(30)
@@ -140,10 +170,9 @@ def test_the_server_dies_with_ilic_view(reproduction, ignored) -> None:
     while any(alive(child) for child in children) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert not [child for child in children if alive(child)]
-    for taken in ports:
-        with socket.socket() as probe:  # free again: nothing listens there (as a server
-            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # binds, past TIME_WAIT)
-            probe.bind(("127.0.0.1", taken))
+    # both ports are released: the server's listening sockets are gone (a port itself may
+    # have been taken since by another program: other viewers start from the same ports)
+    assert not sockets & set(listen_table()), ports
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
