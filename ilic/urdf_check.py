@@ -579,6 +579,8 @@ def _safe_mesh(filename: str, urdf: Path, folder: Path, dirs: Sequence[Path], wh
     """The real path of one mesh URI, checked (:func:`pinned_visual_urdf`)."""
     if filename.startswith("package://"):
         package, _, sub = filename[len("package://") :].partition("/")
+        if package in ("", ".", "..") or "\\" in package:
+            raise UrdfError(f"{where}: {package!r} is not a package name")
         candidates: list[tuple[Path, Path]] = []
         for d in dirs:
             candidates.append((d / package, d / package / sub))

@@ -68,6 +68,8 @@ def hostile(tmp_path: Path) -> list[tuple[str, str, str]]:
         ("unknown-package", "package://nosuchpkg/m.stl", "package 'nosuchpkg' or its file not"),
         ("package-etc", "package://etc/shadow", "package 'etc' or its file not found"),
         ("package-escape", f"package://pkg/{UP}etc/hostname", "resolves to /etc/host"),
+        ("package-dotdot", f"package://../{outside.name}/m.stl", "'..' is not a package name"),
+        ("package-empty", "package:///etc/hostname", "'' is not a package name"),
         ("texture-outside", "textured.dae", f"texture '{UP}etc/hostname' resolves to /etc"),
         ("damaged", "damaged.stl", "cannot load its visual meshes: Could not load resource"),
         ("empty", "empty.stl", "cannot load its visual meshes: "),
