@@ -128,6 +128,13 @@ def listen_table() -> dict[str, int]:
     return table
 
 
+def ignored_signals(pid: int) -> set[int]:
+    """The signals ``pid`` ignores (SigIgn of /proc/PID/status)."""
+    with open(f"/proc/{pid}/status") as status:
+        mask = int(next(line for line in status if line.startswith("SigIgn:")).split()[1], 16)
+    return {n for n in range(1, 65) if mask >> (n - 1) & 1}
+
+
 def default_signals() -> None:
     """The child's signals at their defaults, whatever this test was started under (nohup)."""
     for sig in (signal.SIGHUP, signal.SIGINT, signal.SIGTERM):
@@ -139,7 +146,8 @@ def default_signals() -> None:
 def test_the_server_dies_with_ilic_view(reproduction, ignored) -> None:
     """SIGKILL of ``ilic view`` (which no handler sees) ends its server process within a few
     seconds and frees both its ports, also when it was started with SIGHUP and SIGTERM
-    ignored (as under nohup)."""
+    ignored (as under nohup: the server keeps SIGHUP ignored, to outlive the terminal with
+    its parent, but not SIGTERM)."""
     out, _, _ = reproduction
     port = free_port()
 
@@ -163,6 +171,8 @@ def test_the_server_dies_with_ilic_view(reproduction, ignored) -> None:
         assert port in ports and len(ports) == 2, ports
         sockets = listening_inodes(server)
         assert len(sockets) == 2, sockets
+        ignoring = ignored_signals(server)  # SIGTERM stops it; SIGHUP is ilic view's
+        assert signal.SIGTERM not in ignoring and (signal.SIGHUP in ignoring) == ignored
     finally:
         os.kill(viewer.pid, signal.SIGKILL)
         viewer.wait(30)

@@ -243,8 +243,9 @@ def _die_with(parent: int, at_once: bool) -> None:
     (``at_once``: set only when the parent started it from its main thread, since Linux
     sends it when that thread ends), and in any case within a second, seen by a thread
     that watches this process's parent id."""
-    for sig in (signal.SIGTERM, signal.SIGHUP):  # not inherited ignored (nohup)
-        signal.signal(sig, signal.SIG_DFL)
+    # SIGTERM stops it (close, the parent-death signal) even if the parent ignored it; its
+    # SIGHUP stays the parent's, so that under nohup the two outlive the terminal together
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     if at_once and sys.platform.startswith("linux"):
         import ctypes
 
