@@ -33,12 +33,14 @@ if TYPE_CHECKING:
     from lxml import etree
 
 __all__ = [
+    "MESH_MEMORY_FACTOR",
     "MOVABLE_JOINT_TYPES",
     "JointInfo",
     "LinkInfo",
     "UrdfReport",
     "check_urdf",
     "inspect_urdf",
+    "pinned_visual_urdf",
 ]
 
 #: Joint types with one degree of freedom, i.e. what an arm's controller drives.
