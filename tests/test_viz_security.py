@@ -176,12 +176,15 @@ def test_the_server_dies_with_ilic_view(reproduction, ignored) -> None:
     finally:
         os.kill(viewer.pid, signal.SIGKILL)
         viewer.wait(30)
+    # both ports are released: the server's listening sockets are gone (a port itself may
+    # have been taken since by another program: other viewers start from the same ports);
+    # a process's leader shows as a zombie while its other threads still hold its files
     deadline = time.monotonic() + 5
-    while any(alive(child) for child in children) and time.monotonic() < deadline:
+    while time.monotonic() < deadline and (
+        any(alive(child) for child in children) or sockets & set(listen_table())
+    ):
         time.sleep(0.05)
     assert not [child for child in children if alive(child)]
-    # both ports are released: the server's listening sockets are gone (a port itself may
-    # have been taken since by another program: other viewers start from the same ports)
     assert not sockets & set(listen_table()), ports
 
 
