@@ -39,6 +39,7 @@ __all__ = [
     "LinkInfo",
     "UrdfReport",
     "check_urdf",
+    "checked_mesh",
     "inspect_urdf",
     "pinned_visual_urdf",
 ]
@@ -575,6 +576,22 @@ def pinned_visual_urdf(path: str | os.PathLike, package_dirs: Sequence[str | os.
             mesh.set("filename", str(found))
     check.within_budget(MESH_MEMORY_FACTOR * total, f"the visual meshes of {file}")
     return etree.tostring(tree, encoding="unicode")
+
+
+def checked_mesh(
+    filename: str, urdf: str | os.PathLike, package_dirs: Sequence[str | os.PathLike], where: str
+) -> Path:
+    """The real path of the mesh ``filename`` that ``urdf`` names, checked as
+    :func:`pinned_visual_urdf` checks its meshes (a regular file inside the URDF's folder or a
+    package folder, within the memory budget); ``where`` begins the UrdfError's message."""
+    from ilic import _validation as check
+
+    file = Path(os.fspath(urdf)).absolute()
+    folder = Path(os.path.realpath(file.parent))
+    dirs = [Path(os.path.realpath(os.fspath(d))) for d in package_dirs]
+    found = _safe_mesh(filename, file, folder, dirs, where)
+    check.within_budget(MESH_MEMORY_FACTOR * found.stat().st_size, f"the mesh {found}")
+    return found
 
 
 def _safe_mesh(filename: str, urdf: Path, folder: Path, dirs: Sequence[Path], where: str) -> Path:

@@ -7,6 +7,7 @@ refusals, each one line naming what is wrong."""
 from __future__ import annotations
 
 import re
+import shutil
 import subprocess
 import sys
 from dataclasses import replace
@@ -266,11 +267,13 @@ def test_the_contact_links_own_geometry_touches_the_surface(tmp_path):
 
 def test_a_collision_mesh_mujoco_cannot_read_is_converted_or_refused(tmp_path):
     """A DAE collision mesh is converted to STL for MuJoCo; a file that is no mesh is
-    refused naming the link and what went wrong."""
+    refused naming the link and what went wrong; a device, or a path outside the URDF's
+    folder, is refused before it is opened."""
     from ilic.experiments.experiment_file import build_experiment
 
     panda_hand = Path(ilic.robot._example_robot_urdf("panda")[0]).parents[1]
-    dae = panda_hand / "meshes" / "visual" / "hand.dae"
+    dae = tmp_path / "hand.dae"  # a mesh is read only inside the URDF's folder
+    shutil.copy(panda_hand / "meshes" / "visual" / "hand.dae", dae)
     urdf = ball_with_collision(tmp_path, f'<mesh filename="{dae}" scale="0.1 0.1 0.1"/>')
     text = experiment_on(urdf, 'engine = "mujoco"\ncontact_geometry = "link"')
     setup = build_experiment(parse_experiment(text, "<dae>")).setup
@@ -288,6 +291,11 @@ def test_a_collision_mesh_mujoco_cannot_read_is_converted_or_refused(tmp_path):
     with pytest.raises(ExperimentFileError, match=r"link 'ball_tip': MuJoCo cannot read its "
                                                   r"collision mesh garbage.ply"):  # fmt: skip
         build_experiment(parse_experiment(text, "<garbage>"))
+    for hostile in ("/dev/zero", "../../../../etc/shadow", str(panda_hand / "srdf")):
+        urdf = ball_with_collision(tmp_path, f'<mesh filename="{hostile}"/>')
+        text = experiment_on(urdf, 'engine = "mujoco"\ncontact_geometry = "link"')
+        with pytest.raises(ExperimentFileError, match=r"ball_tip.*(outside|not a regular)"):
+            build_experiment(parse_experiment(text, "<hostile>"))
 
 
 @pytest.mark.parametrize(

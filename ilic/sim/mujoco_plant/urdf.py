@@ -10,8 +10,9 @@ that Pinocchio built, and nothing that would silently differ:
 - visual geometry is dropped (the plant needs none; DAE meshes, which MuJoCo cannot read, are
   only ever visual there), and so is the collision geometry of every link but the contact link
   in ``"link"`` contact mode, whose meshes are resolved (``package://``, ``file://``, relative
-  paths) and handed to MuJoCo as assets, converted to STL by trimesh where MuJoCo cannot read
-  the format;
+  paths; only regular files inside the URDF's folder or a package folder,
+  :func:`ilic.urdf_check.checked_mesh`) and handed to MuJoCo as assets, converted to STL by
+  trimesh where MuJoCo cannot read the format;
 - ``<dynamics>`` is dropped: joint damping and friction are the plant's
   (:class:`ilic.sim.plant.JointFriction`), set on MuJoCo's joints afterwards;
 - joints ilic locks (:func:`ilic.load_robot`'s ``locked_joints``) become fixed joints whose
@@ -27,9 +28,9 @@ from xml.etree import ElementTree
 import numpy as np
 import pinocchio as pin
 
-from ilic.errors import MujocoError
+from ilic.errors import MujocoError, UrdfError
 from ilic.robot import RobotModel
-from ilic.urdf_check import resolve_mesh
+from ilic.urdf_check import checked_mesh
 
 #: The least mass [kg] and principal moment of inertia [kg m²] MuJoCo gives a body (its
 #: compiler's ``boundmass`` and ``boundinertia``): a URDF link without ``<inertial>`` (a
@@ -83,7 +84,7 @@ def mujoco_urdf(robot: RobotModel, collision_link: str | None = None) -> MujocoU
                 link.remove(collision)
                 continue
             kept.append(name)
-            _attach_mesh(collision, name, path.parent, robot, assets)
+            _attach_mesh(collision, name, path, robot, assets)
     for joint in root.findall("joint"):
         for element in joint.findall("dynamics") + joint.findall("mimic"):
             joint.remove(element)
@@ -121,7 +122,7 @@ def _lock(joint: ElementTree.Element, value: float) -> None:
 def _attach_mesh(
     collision: ElementTree.Element,
     link: str,
-    base: Path,
+    urdf: Path,
     robot: RobotModel,
     assets: dict[str, bytes],
 ) -> None:
@@ -133,12 +134,12 @@ def _attach_mesh(
     if mesh is None:
         return
     filename = mesh.get("filename", "")
-    found = resolve_mesh(filename, base, [Path(d) for d in robot.package_dirs])
-    if found is None:
-        raise MujocoError(
-            f"link {link!r}: its collision mesh {filename!r} does not resolve (package "
-            f"folders: {', '.join(robot.package_dirs) or 'none'})"
-        )
+    try:
+        found = checked_mesh(filename, urdf, robot.package_dirs, f"link {link!r}: its "
+                             f"collision mesh {filename!r}")  # fmt: skip
+    except UrdfError as e:
+        folders = ", ".join(robot.package_dirs) or "none"
+        raise MujocoError(f"{e} (package folders: {folders})") from e
     name = f"ilic_{link}_{len(assets)}"
     if found.suffix.lower() in MUJOCO_MESH_FORMATS:
         assets[name + found.suffix.lower()] = found.read_bytes()
