@@ -4,34 +4,72 @@ leaves, and exclusive locks.
 Every file ilic writes goes through :func:`write_atomically`: the bytes go to a temporary
 file beside the target, named ``.NAME.PID.RANDOM.ilic-tmp``, which is flushed to disk and
 then renamed over the target, so a reader sees the old file or the new one, never a part.
-A writer that is killed outright (SIGKILL, power loss) leaves its temporary file behind;
-the next write to the same target removes those whose process no longer runs (and the
-``NAMEXXXXXXXX.tmp`` files of earlier ilic releases once they are an hour old).
+(A NAME too long for that within the filesystem's 255-byte limit is shortened to its start
+and a hash of the whole.) A writer that is killed outright (SIGKILL, power loss) leaves its
+temporary file behind; the next write to the same target removes those whose process no
+longer runs (and the ``NAMEXXXXXXXX.tmp`` files of earlier ilic releases once they are an
+hour old).
+
+Every file ilic reads goes through :func:`read_regular_file`: a FIFO, a device, a socket or a
+directory is refused before it is opened for reading (it could hang or never end), and so is
+a file whose size, times the memory its parsing takes, is beyond the memory budget.
 """
 
 from __future__ import annotations
 
 import errno
+import hashlib
 import os
 import re
 import secrets
+import stat
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import BinaryIO
 
-from ilic.errors import LockError, OutputError
+from ilic.errors import IlicError, LockError, OutputError
 
 #: The suffix of ilic's temporary files.
 TEMPORARY_SUFFIX = ".ilic-tmp"
 #: Age after which a temporary file of an earlier release (no process id) is stale [s].
 LEGACY_TEMPORARY_AGE = 3600.0
+#: The suffix of a lock file beside the file it locks (:func:`exclusive_lock`).
+LOCK_SUFFIX = ".lock"
+#: The longest file name [bytes] (NAME_MAX of Linux's and macOS's filesystems).
+NAME_MAX = 255
+#: Room that ``.``, ``.PID.RANDOM`` and the suffix take in a temporary name [bytes]: a process
+#: id of up to 10 digits and 8 hexadecimal digits.
+_TEMPORARY_ROOM = 1 + 1 + 10 + 1 + 8 + len(TEMPORARY_SUFFIX)
+
+
+def temporary_stem(name: str) -> str:
+    """The NAME part of the temporary names of writes to a file called ``name``: ``name``
+    itself, or when a temporary name would exceed :data:`NAME_MAX`, its start and ``~`` and
+    16 hexadecimal digits of its sha256 (the same for every write to that name)."""
+    encoded = os.fsencode(name)
+    if len(encoded) + _TEMPORARY_ROOM <= NAME_MAX:
+        return name
+    digest = hashlib.sha256(encoded).hexdigest()[:16]
+    room = NAME_MAX - _TEMPORARY_ROOM - 1 - len(digest)
+    return f"{os.fsdecode(encoded[:room])}~{digest}"
 
 
 def temporary_path(path: Path) -> Path:
-    """A fresh temporary name beside ``path``: ``.NAME.PID.RANDOM.ilic-tmp``."""
-    return path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}{TEMPORARY_SUFFIX}")
+    """A fresh temporary name beside ``path``: ``.NAME.PID.RANDOM.ilic-tmp`` (NAME:
+    :func:`temporary_stem`)."""
+    stem = temporary_stem(path.name)
+    return path.with_name(f".{stem}.{os.getpid()}.{secrets.token_hex(4)}{TEMPORARY_SUFFIX}")
+
+
+def _unlink_quietly(path: Path) -> None:
+    """Remove ``path`` if it is there; a cleanup never raises an error of its own (on a
+    read-only filesystem the file was never made)."""
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
 
 
 def _running(pid: int) -> bool:
@@ -47,7 +85,7 @@ def _running(pid: int) -> bool:
 def remove_stale_temporaries(path: Path, *, folder: bool = False) -> list[Path]:
     """Remove the temporary files of writes to ``path`` (with ``folder``: to any file in the
     folder ``path``) whose writer is gone; returns them."""
-    name = ".+" if folder else re.escape(path.name)
+    name = ".+" if folder else re.escape(temporary_stem(path.name))
     ours = re.compile(rf"\.{name}\.(\d+)\.[0-9a-f]+{re.escape(TEMPORARY_SUFFIX)}")
     legacy = re.compile(rf"{name}[a-z0-9_]{{8}}\.tmp")
     path = path / "_" if folder else path
@@ -112,6 +150,8 @@ def write_atomically(
     any previous file untouched and no temporary file; an OSError is an OutputError.
     ``clean`` first removes the stale temporary files of earlier writes to ``path`` (it
     lists the folder: a history that appends trials cleans once per run instead)."""
+    if isinstance(path, str) and path.endswith(("/", os.sep)):
+        raise OutputError(f"cannot write {path}: it names a folder (it ends in '/')")
     path = Path(path)
     prepare_parent(path)
     if clean:
@@ -126,13 +166,13 @@ def write_atomically(
                 os.fsync(stream.fileno())
         os.replace(temporary, path)
     except OSError as e:
-        temporary.unlink(missing_ok=True)
+        _unlink_quietly(temporary)
         reason = e.strerror or str(e)
         if e.errno == errno.EISDIR:
             reason = "it is a directory"
         raise OutputError(f"cannot write {path}: {reason}") from e
     except BaseException:
-        temporary.unlink(missing_ok=True)
+        _unlink_quietly(temporary)
         raise
     if durable:
         _sync_directory(path.parent)
@@ -153,7 +193,7 @@ def exclusive_lock(path: str | os.PathLike, what: str) -> Iterator[Path]:
     import fcntl
 
     path = Path(path)
-    lock = path.with_name(path.name + ".lock")
+    lock = path.with_name(path.name + LOCK_SUFFIX)
     try:
         handle = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
     except OSError as e:
@@ -167,5 +207,85 @@ def exclusive_lock(path: str | os.PathLike, what: str) -> Iterator[Path]:
                 "run one step at a time"
             ) from None
         yield lock
+    finally:
+        os.close(handle)
+
+
+#: Memory that parsing one byte of a text file takes, at most [bytes]: a CSV file read as
+#: rows of cells (Python strings and lists) and then as floats.
+TEXT_PARSE_FACTOR = 8
+#: What a file of each kind is, for messages (``stat.S_IFMT`` of its mode).
+_KINDS = {
+    stat.S_IFDIR: "a directory",
+    stat.S_IFIFO: "a FIFO (named pipe)",
+    stat.S_IFCHR: "a character device",
+    stat.S_IFBLK: "a block device",
+    stat.S_IFSOCK: "a socket",
+}
+
+
+def _kind(mode: int) -> str:
+    return _KINDS.get(stat.S_IFMT(mode), "of another kind")
+
+
+def check_regular_file(
+    path: str | os.PathLike,
+    what: str,
+    error: type[IlicError],
+    *,
+    factor: float = TEXT_PARSE_FACTOR,
+) -> os.stat_result:
+    """Refuse ``path`` (``what``, e.g. "log file") before it is read: missing ("WHAT not
+    found: PATH"), not a regular file (a FIFO, a device, a socket, a directory: "WHAT PATH is
+    not a regular file: it is a FIFO (named pipe)"), or of a size that, times ``factor``
+    (the memory that reading one byte of it takes), is beyond the memory budget (a
+    BudgetError). ``error`` is the class of the other errors. Returns its status (symlinks
+    followed)."""
+    from ilic._validation import within_budget
+
+    try:
+        status = os.stat(path)
+    except FileNotFoundError:
+        raise error(f"{what} not found: {path}") from None
+    except OSError as e:
+        raise error(f"cannot read {what} {path}: {e.strerror or e}") from None
+    if not stat.S_ISREG(status.st_mode):
+        raise error(f"{what} {path} is not a regular file: it is {_kind(status.st_mode)}")
+    within_budget(status.st_size * factor, f"reading {what} {path} ({status.st_size} bytes)")
+    return status
+
+
+def read_regular_file(
+    path: str | os.PathLike,
+    what: str,
+    error: type[IlicError],
+    *,
+    factor: float = TEXT_PARSE_FACTOR,
+) -> bytes:
+    """The bytes of ``path`` after :func:`check_regular_file`; it is opened without blocking
+    (a FIFO put in its place after the check does not hang the read) and checked again once
+    open. An OSError while reading is ``error`` naming the file."""
+    check_regular_file(path, what, error, factor=factor)
+    try:
+        handle = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise error(f"{what} not found: {path}") from None
+    except OSError as e:
+        raise error(f"cannot read {what} {path}: {e.strerror or e}") from None
+    try:
+        status = os.fstat(handle)
+        if not stat.S_ISREG(status.st_mode):
+            raise error(f"{what} {path} is not a regular file: it is {_kind(status.st_mode)}")
+        from ilic._validation import memory_budget, within_budget
+
+        limit, chunks, total = memory_budget() / factor, [], 0
+        while chunk := os.read(handle, 1 << 24):  # to the end, should the file have grown
+            chunks.append(chunk)
+            total += len(chunk)
+            if total > limit:
+                within_budget(total * factor, f"reading {what} {path} ({total} bytes or more)")
+        return b"".join(chunks)
+    except OSError as e:
+        raise error(f"cannot read {what} {path}: {e.strerror or e}") from None
     finally:
         os.close(handle)
