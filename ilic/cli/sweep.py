@@ -110,13 +110,15 @@ def parse_settings(items: list[str]) -> dict[str, Any]:
     bare word that is not one is a string)."""
     import tomllib
 
+    from ilic.io.strict_json import toml_loads
+
     settings = {}
     for item in items:
         name, sep, text = item.partition("=")
         if not sep or not name.strip():
             raise BadInput(f"--set must be FIELD=VALUE, got {item!r}")
         try:
-            value = tomllib.loads(f"value = {text.strip()}")["value"]
+            value = toml_loads(f"value = {text.strip()}")["value"]
         except tomllib.TOMLDecodeError:
             value = text.strip()
         settings[name.strip()] = value

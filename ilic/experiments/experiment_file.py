@@ -355,10 +355,10 @@ def read_experiment_file(path: str | os.PathLike) -> ExperimentSpec:
     file = Path(path)
     if file.is_dir():
         raise ExperimentFileError(f"{file} is a directory, not an experiment file (.toml)")
-    if not file.is_file():
-        raise ExperimentFileError(f"experiment file not found: {file}")
+    from ilic.io.files import read_regular_file
+
     try:
-        text = file.read_text(encoding="utf-8")
+        text = read_regular_file(file, "experiment file", ExperimentFileError).decode("utf-8")
     except UnicodeDecodeError as e:
         raise ExperimentFileError(f"{file} is not a text (UTF-8) experiment file: byte "
                                   f"{e.start} is {e.object[e.start]:#x}") from None  # fmt: skip
@@ -372,11 +372,13 @@ def parse_experiment(text: str, source: str = "<text>", base: Path | None = None
     ``base`` (default: the working directory)."""
     import tomllib
 
+    from ilic.io.strict_json import toml_loads
+
     if not isinstance(text, str):
         raise ExperimentFileError(f"an experiment file's text must be a str, got "
                                   f"{type(text).__name__}")  # fmt: skip
     try:
-        data = tomllib.loads(text)
+        data = toml_loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ExperimentFileError(f"{source}: not valid TOML: {e}") from e
     lines = KeyLines(text)

@@ -63,6 +63,27 @@ def is_bag(path: str | os.PathLike) -> bool:
     return path.is_dir() or path.suffix in (".mcap", ".db3")
 
 
+def check_bag_files(path: Path) -> None:
+    """Refuse a bag before it is opened: missing, not a regular file (a FIFO, a device), a
+    folder holding one (its subfolders are not looked into), or files whose size is beyond
+    the memory budget (:func:`ilic.io.files.check_regular_file`)."""
+    from ilic._validation import within_budget
+    from ilic.io.files import TEXT_PARSE_FACTOR, check_regular_file
+
+    if not os.path.lexists(path):
+        raise BagError(f"bag not found: {path}")
+    if not path.is_dir():
+        check_regular_file(path, "bag", BagError)
+        return
+    try:
+        entries = sorted(path.iterdir())
+    except OSError as e:
+        raise BagError(f"cannot read bag {path}: {e.strerror or e}") from None
+    sizes = [check_regular_file(entry, "bag's file", BagError, factor=0).st_size
+             for entry in entries if not entry.is_dir()]  # fmt: skip
+    within_budget(sum(sizes) * TEXT_PARSE_FACTOR, f"reading bag {path} ({sum(sizes)} bytes)")
+
+
 def read_streams(
     path: str | os.PathLike,
     joint_states: str,
@@ -74,8 +95,7 @@ def read_streams(
     from rosbags.typesys import Stores, get_typestore
 
     path = Path(path)
-    if not path.exists():
-        raise BagError(f"bag not found: {path}")
+    check_bag_files(path)
     try:
         reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
         reader.open()

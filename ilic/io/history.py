@@ -34,8 +34,18 @@ import numpy as np
 
 from ilic.errors import HistoryError, InputError, OutputError
 from ilic.io import strict_json
-from ilic.io.files import remove_stale_temporaries, write_atomically
-from ilic.io.npz import load_npz_with_info, save_npz_atomically
+from ilic.io.files import (
+    check_regular_file,
+    read_regular_file,
+    remove_stale_temporaries,
+    write_atomically,
+)
+from ilic.io.npz import (
+    JSON_PARSE_FACTOR,
+    check_archive_budget,
+    load_npz_with_info,
+    save_npz_atomically,
+)
 from ilic.signals import NormKind, norms
 from ilic.sim.record import OPTIONAL_ARRAYS, TRIAL_ARRAYS, TrialRecord
 
@@ -471,10 +481,11 @@ def _reference_hash(reference: dict[str, np.ndarray]) -> str:
 def _read_manifest(folder: Path) -> dict[str, Any]:
     """A history directory's ``history.json``, checked; a HistoryError names what is wrong."""
     path = folder / MANIFEST
+    if not os.path.lexists(path):
+        raise HistoryError(f"{folder} is not an ilic history: no {MANIFEST} in it")
+    raw = read_regular_file(path, "history manifest", HistoryError, factor=JSON_PARSE_FACTOR)
     try:
-        info = strict_json.loads(path.read_bytes())
-    except FileNotFoundError:
-        raise HistoryError(f"{folder} is not an ilic history: no {MANIFEST} in it") from None
+        info = strict_json.loads(raw)
     except (OSError, ValueError) as e:  # UnicodeDecodeError and JSONDecodeError are both
         raise HistoryError(f"{path} is not a readable ilic history: {e}") from e
     expected = {"format": str, "run": str, "trials": int, "precision": str, "reference": str,
@@ -794,6 +805,9 @@ class History:
         info = _read_manifest(folder)
         where = str(folder)
         reference_file = folder / info["reference"]
+        if os.path.lexists(reference_file):  # else: "no reference.npz" below
+            check_regular_file(reference_file, "history reference", HistoryError, factor=1)
+            check_archive_budget(reference_file, "history reference", HistoryError)
         try:
             with np.load(reference_file, allow_pickle=False) as archive:
                 reference = {key: archive[key] for key in archive.files}

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ilic.errors import InputError, LogError
-from ilic.io.files import write_atomically
+from ilic.io.files import read_regular_file, write_atomically
 from ilic.sim.record import TrialRecord
 
 #: Fewest samples a log may have (the FFT filter's minimum).
@@ -180,9 +180,7 @@ def write_log(
 def read_log(path: str | os.PathLike, joints: list[str], axes: tuple[str, ...]) -> TrialLog:
     """Read and check a trial log; errors name the file, the line and the problem."""
     path = Path(path)
-    if not path.is_file():
-        raise LogError(f"log file not found: {path}")
-    rows = _read_rows(path)
+    rows = _read_rows(path, "log file")
     if not rows:
         raise LogError(f"{path}: empty file")
     header = [h.strip() for h in rows[0]]
@@ -229,12 +227,13 @@ def read_log(path: str | os.PathLike, joints: list[str], axes: tuple[str, ...]) 
     return TrialLog(time, q, force, feedforward, u, str(path))
 
 
-def _read_rows(path: Path) -> list[list[str]]:
+def _read_rows(path: Path, what: str) -> list[list[str]]:
     """A CSV file's rows (a leading UTF-8 byte-order mark, as spreadsheets write, is
-    dropped); a file that is not UTF-8 text or not CSV is a LogError."""
+    dropped); a file that is missing, not a regular file, beyond the memory budget
+    (:func:`ilic.io.files.read_regular_file`), not UTF-8 text or not CSV is a LogError."""
+    data = read_regular_file(path, what, LogError)
     try:
-        with path.open(newline="", encoding="utf-8-sig") as stream:
-            return list(csv.reader(stream))
+        return list(csv.reader(io.StringIO(data.decode("utf-8-sig"), newline="")))
     except UnicodeDecodeError as e:
         raise LogError(
             f"{path} is not a text (UTF-8) CSV file: byte {e.start} is {e.object[e.start]:#x}"
@@ -255,9 +254,7 @@ def read_feedforward(path: str | os.PathLike, joints: list[str]) -> tuple[np.nda
     controller loads for its next trial); other columns, such as an export's q_d, are
     ignored; errors name the file and the line."""
     path = Path(path)
-    if not path.is_file():
-        raise LogError(f"feedforward file not found: {path}")
-    rows = _read_rows(path)
+    rows = _read_rows(path, "feedforward file")
     if not rows:
         raise LogError(f"{path}: empty file")
     header = [h.strip() for h in rows[0]]

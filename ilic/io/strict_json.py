@@ -1,6 +1,7 @@
 """Standard JSON in and out: a non-finite number is written as ``null``, never as the
 ``NaN`` / ``Infinity`` that Python's json module writes by default and other readers reject;
-numpy scalars and arrays are written as numbers and lists; reading refuses those constants.
+numpy scalars and arrays are written as numbers and lists; reading refuses those constants
+and documents nested deeper than :data:`MAX_NESTING` (which would exhaust Python's stack).
 """
 
 from __future__ import annotations
@@ -11,6 +12,33 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+
+#: The deepest nesting of lists and objects (tables, arrays) a document read by ilic may have.
+MAX_NESTING = 100
+
+
+def nesting_depth(value: Any) -> int:
+    """How deeply lists, tuples and mappings nest in ``value`` (0: a scalar), without
+    recursion."""
+    deepest, stack = 0, [(value, 1)]
+    while stack:
+        item, depth = stack.pop()
+        if isinstance(item, Mapping):
+            children = list(item.values())
+        elif isinstance(item, list | tuple):
+            children = list(item)
+        else:
+            continue
+        deepest = max(deepest, depth)
+        stack.extend((child, depth + 1) for child in children)
+    return deepest
+
+
+def check_nesting(value: Any) -> Any:
+    """``value``, or a ValueError if it nests deeper than :data:`MAX_NESTING`."""
+    if nesting_depth(value) > MAX_NESTING:
+        raise ValueError(f"nested deeper than {MAX_NESTING} levels")
+    return value
 
 
 def jsonable(value: Any) -> Any:
@@ -42,5 +70,26 @@ def _refuse_constant(name: str) -> None:
 
 
 def loads(text: str | bytes) -> Any:
-    """Parse standard JSON; ``NaN``, ``Infinity`` and ``-Infinity`` are a ValueError."""
-    return json.loads(text, parse_constant=_refuse_constant)
+    """Parse standard JSON; ``NaN``, ``Infinity`` and ``-Infinity``, and a document nested
+    deeper than :data:`MAX_NESTING`, are a ValueError."""
+    try:
+        value = json.loads(text, parse_constant=_refuse_constant)
+    except RecursionError:
+        raise ValueError(f"nested deeper than {MAX_NESTING} levels") from None
+    return check_nesting(value)
+
+
+def toml_loads(text: str) -> dict[str, Any]:
+    """Parse TOML (:func:`tomllib.loads`); a document nested deeper than
+    :data:`MAX_NESTING` is a ``tomllib.TOMLDecodeError`` saying so."""
+    import tomllib
+
+    try:
+        data = tomllib.loads(text)
+        return check_nesting(data)
+    except RecursionError:
+        raise tomllib.TOMLDecodeError(f"nested deeper than {MAX_NESTING} levels") from None
+    except ValueError as e:
+        if isinstance(e, tomllib.TOMLDecodeError):
+            raise
+        raise tomllib.TOMLDecodeError(str(e)) from None

@@ -11,6 +11,8 @@ Trajectory files: an ilic History (``.npz``: its reference q_d) or CSV with a he
 from __future__ import annotations
 
 import csv
+import io
+import os
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +21,7 @@ from ilic.environments.base import Environment
 from ilic.environments.compliant_surface import CompliantSurface
 from ilic.environments.free_space import FreeSpace
 from ilic.errors import InputError, TrajectoryError
+from ilic.io.files import read_regular_file
 from ilic.io.history import History
 from ilic.reference import SampledTrajectory
 from ilic.tasks.base import TaskSpace
@@ -96,7 +99,7 @@ def load_trajectory(
     required). With ``limits`` (the joints' lower and upper limits), a CSV value more than a
     joint's range beyond a limit is refused, naming its line: the wrong file or units."""
     path = Path(path)
-    if not path.exists():
+    if not os.path.lexists(path):
         raise TrajectoryError(f"trajectory file not found: {path}")
     if is_history(path):
         history = History.load(path)
@@ -104,9 +107,9 @@ def load_trajectory(
         if q is None or q.shape[1] != len(joint_names):
             raise TrajectoryError(f"{path}: its reference does not have {len(joint_names)} joints")
         return SampledTrajectory(history.time, q)
+    data = read_regular_file(path, "trajectory file", TrajectoryError)
     try:
-        with path.open(newline="", encoding="utf-8-sig") as stream:
-            rows = list(csv.reader(stream))
+        rows = list(csv.reader(io.StringIO(data.decode("utf-8-sig"), newline="")))
     except UnicodeDecodeError as e:
         raise TrajectoryError(
             f"{path} is not a text (UTF-8) CSV file: byte {e.start} is {e.object[e.start]:#x}"

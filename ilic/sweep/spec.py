@@ -46,6 +46,8 @@ from ilic.experiments.experiment_file import (
     bundled_experiment,
     read_experiment_file,
 )
+from ilic.io.files import read_regular_file
+from ilic.io.strict_json import toml_loads
 from ilic.sweep.axis import Axis
 
 #: How a sweep samples its axes: every combination, random points, a Latin hypercube.
@@ -324,8 +326,9 @@ def _files(spec: ExperimentSpec) -> dict[str, str]:
         if value is None:
             continue
         try:
-            files[f"{table}.{key}"] = Path(value).read_text()
-        except (OSError, UnicodeDecodeError) as e:
+            files[f"{table}.{key}"] = read_regular_file(value, f"{table}.{key}", SweepError,
+                                                       factor=2).decode()  # fmt: skip
+        except UnicodeDecodeError as e:
             raise SweepError(f"cannot read {table}.{key} {value}: {e}") from e
     return files
 
@@ -394,11 +397,11 @@ def read_sweep_file(path: str | os.PathLike, fixed: Mapping[str, Any] | None = N
                          f"{type(path).__name__} {path!r}")  # fmt: skip
     text_path = os.fspath(path)
     file = bundled_sweep(text_path) if text_path in BUNDLED_SWEEPS else Path(text_path)
-    if not file.is_file():
+    if not os.path.lexists(file):
         raise SweepError(f"sweep file not found: {file} (bundled sweeps: "
                          f"{', '.join(BUNDLED_SWEEPS)})")  # fmt: skip
     try:
-        data = tomllib.loads(file.read_text(encoding="utf-8"))
+        data = toml_loads(read_regular_file(file, "sweep file", SweepError).decode("utf-8"))
     except UnicodeDecodeError as e:
         raise SweepError(f"{file} is not a text (UTF-8) sweep file: byte {e.start} is "
                          f"{e.object[e.start]:#x}") from None  # fmt: skip
