@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,12 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> None:  # type: ignore[override]
         raise BadInput(f"{self.prog}: {message}")
+
+    def _print_message(self, message: str, file: Any = None) -> None:
+        """Print help or usage; unlike argparse's, a failed write (a full device) is not
+        ignored, so that it is reported."""
+        if message:
+            (file or sys.stderr).write(message)
 
 
 class BadInput(Exception):
@@ -52,11 +59,14 @@ def check_outputs(
     path once symlinks and ``..`` are resolved, the same file under another name (a hard
     link: same device and inode), or a directory that holds an input or is inside one (an
     output directory's files would replace it). Also refuse two outputs that are one file,
-    an output whose place is a file (``out/x`` where ``out`` is a file), and a file output
-    that is an existing directory. ``inputs``, ``outputs`` (files) and ``folders`` (output
+    an output whose place is a file (``out/x`` where ``out`` is a file), a file output
+    that is an existing directory or whose name ends in ``/`` (a folder's name), and an
+    output that is the lock file ``X.lock`` of a file ``X`` (a learner state's, which a
+    ``learn-step`` holds). ``inputs``, ``outputs`` (files) and ``folders`` (output
     directories, e.g. a history) map an option's name (``--log``) to its path; None and
     names that are not files (``tt3000``) are skipped. Raises OutputError naming both."""
     from ilic.errors import OutputError
+    from ilic.io.files import LOCK_SUFFIX
 
     known = [
         (option, Path(value), *_identity(Path(value)))
@@ -69,7 +79,15 @@ def check_outputs(
         if value is None:
             continue
         path = Path(value)
+        if option in files and os.fspath(value).endswith(("/", os.sep)):
+            raise OutputError(f"cannot write {option} {os.fspath(value)}: it names a folder "
+                              "(it ends in '/'); give a file's name in it")  # fmt: skip
         resolved, inode = _identity(path)
+        if path.name.endswith(LOCK_SUFFIX) and len(path.name) > len(LOCK_SUFFIX):
+            locked = path.with_name(path.name[: -len(LOCK_SUFFIX)])
+            if os.path.lexists(locked):
+                raise OutputError(f"{option} {path} is the lock file of {locked}: an output "
+                                  "never replaces a lock; choose another path")  # fmt: skip
         for other, given, target, other_inode in known:
             same_file = inode is not None and inode == other_inode
             if same_file or _within(target, resolved) or _within(resolved, target):
@@ -89,6 +107,32 @@ def check_outputs(
         if option in files and path.is_dir():
             raise OutputError(f"cannot write {option} {path}: it is a directory")
         written.append((option, path, resolved))
+
+
+#: The options that name one output file (or an export's stem), by command: a value that
+#: ends in ``/`` names a folder and is refused (:func:`refuse_folder_names`).
+FILE_OUTPUTS = {
+    "check-gains": ("profile",),
+    "export": ("out",),
+    "learn-init": ("out",),
+    "learn-step": ("out",),
+    "simulate": ("log_out",),
+    "sweep": ("results",),
+    "view": ("html",),
+}
+
+
+def refuse_folder_names(command: str, args: argparse.Namespace) -> None:
+    """Refuse a file output (:data:`FILE_OUTPUTS`) given as ``DIR/``: it would otherwise be
+    written as a file named ``DIR``."""
+    from ilic.errors import OutputError
+
+    for name in FILE_OUTPUTS.get(command, ()):
+        value = getattr(args, name, None)
+        if isinstance(value, str) and value.endswith(("/", os.sep)):
+            option = "--" + name.replace("_", "-")
+            raise OutputError(f"cannot write {option} {value}: it names a folder (it ends in "
+                              f"'/'); give a file's name in it, e.g. {value}{name}")  # fmt: skip
 
 
 def command_parser(subparsers: Any, name: str, doc: str) -> argparse.ArgumentParser:

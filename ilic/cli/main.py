@@ -10,6 +10,7 @@ saved).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 import time
@@ -33,8 +34,19 @@ from ilic.cli import (
     sweep_plot,
     view,
 )
-from ilic.cli.common import EXIT_BAD_INPUT, EXIT_BUG, EXIT_FAILED, BadInput, Parser
-from ilic.errors import IlicError, Interrupted, LimitError
+from ilic.cli.common import (
+    EXIT_BAD_INPUT,
+    EXIT_BUG,
+    EXIT_FAILED,
+    BadInput,
+    Parser,
+    refuse_folder_names,
+)
+from ilic.errors import IlicError, Interrupted, LimitError, OutputError
+
+#: The exit status of a command whose standard output was closed early (piped into
+#: ``head``): as if SIGPIPE had killed it, 128 + 13.
+EXIT_BROKEN_PIPE = 141
 
 #: The subcommands, in the order ``ilic --help`` lists them.
 COMMANDS = (
@@ -103,11 +115,90 @@ def report_bug(error: BaseException) -> int:
     return EXIT_BUG
 
 
+class _GuardedStdout:
+    """Standard output while a command runs: a write or flush that fails (a full device, an
+    I/O error) is an OutputError naming standard output, one line and exit 2 like any other
+    output that cannot be written; a closed pipe stays a BrokenPipeError."""
+
+    def __init__(self, stream: object) -> None:
+        self._stream = stream
+
+    def _guarded(self, name: str, *args: object) -> object:
+        try:
+            return getattr(self._stream, name)(*args)
+        except BrokenPipeError:
+            raise
+        except OSError as e:
+            raise StdoutError(f"cannot write to standard output: {e.strerror or e}") from None
+
+    def write(self, text: str) -> object:
+        return self._guarded("write", text)
+
+    def writelines(self, lines: object) -> object:
+        return self._guarded("writelines", lines)
+
+    def flush(self) -> object:
+        return self._guarded("flush")
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self._stream, name)
+
+
+class StdoutError(OutputError):
+    """Standard output cannot be written (a full device, an I/O error)."""
+
+
+def _silence_stdout(stream: object) -> None:
+    """Point ``stream``'s file descriptor at /dev/null so that what stays in its buffer
+    cannot fail again when the interpreter flushes it at exit."""
+    try:
+        handle = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(handle, stream.fileno())  # type: ignore[attr-defined]
+        finally:
+            os.close(handle)
+    except (OSError, AttributeError, ValueError):
+        pass  # not a file (a test's capture): nothing is flushed at exit
+
+
+def _finish_stdout(status: int, stream: object) -> int:
+    """Flush standard output once the command has run; the status, or the status of a
+    failed flush (one line on stderr, exit 2; a closed pipe: 141, quietly)."""
+    try:
+        stream.flush()  # type: ignore[attr-defined]
+    except BrokenPipeError:
+        _silence_stdout(stream)
+        return status if status not in (0, 1) else EXIT_BROKEN_PIPE
+    except OSError as e:
+        _silence_stdout(stream)
+        if status in (0, 1):
+            print(f"error: cannot write to standard output: {e.strerror or e}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+    return status
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ilic`` console script (exit codes: :data:`EPILOG`).
 
     Warnings are printed once the command has run, one line each, and only when it exits 0
-    or 1: a failing command prints its one line."""
+    or 1: a failing command prints its one line. Standard output that cannot be written (a
+    full device) is exit 2 with one line; closed early (a pipe into ``head``), exit 141."""
+    stdout = sys.stdout
+    sys.stdout = _GuardedStdout(stdout)  # type: ignore[assignment]
+    status = EXIT_BAD_INPUT
+    try:
+        status = _main(argv)
+    except StdoutError as e:  # --version
+        print("error: " + one_line(e), file=sys.stderr)
+        status = EXIT_BAD_INPUT
+    except BrokenPipeError:
+        status = EXIT_BROKEN_PIPE
+    finally:
+        sys.stdout = stdout
+    return _finish_stdout(status, stdout)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["--version"]:
         print(version())
@@ -150,6 +241,7 @@ def _run(parser: argparse.ArgumentParser, argv: list[str]) -> int:
             except SystemExit as done:  # --help
                 return int(done.code or 0)
             args.argv = argv[1:]  # what followed the command's name, for commands that echo it
+            refuse_folder_names(argv[0], args)
             return args.run(args)
     except LimitError as e:  # a check fails: the predicted trial would cross a limit
         print("limit: " + one_line(e), file=sys.stderr)
@@ -165,6 +257,6 @@ def _run(parser: argparse.ArgumentParser, argv: list[str]) -> int:
         print("stopped by SIGINT", file=sys.stderr)
         return exit_status(2)
     except BrokenPipeError:  # stdout closed early (piped into head): as if killed by SIGPIPE
-        return 141
+        return EXIT_BROKEN_PIPE
     except Exception as e:  # a bug: one line, the traceback in a file
         return report_bug(e)
