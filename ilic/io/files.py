@@ -17,6 +17,7 @@ a file whose size, times the memory its parsing takes, is beyond the memory budg
 
 from __future__ import annotations
 
+import csv
 import errno
 import hashlib
 import os
@@ -211,9 +212,16 @@ def exclusive_lock(path: str | os.PathLike, what: str) -> Iterator[Path]:
         os.close(handle)
 
 
-#: Memory that parsing one byte of a text file takes, at most [bytes]: a CSV file read as
-#: rows of cells (Python strings and lists) and then as floats.
+#: Memory that parsing one byte of a text file into Python objects takes, at most [bytes]
+#: (TOML and JSON documents, bags' messages).
 TEXT_PARSE_FACTOR = 8
+#: Memory that holding one byte of a CSV file takes while its rows are parsed one at a time
+#: [bytes]: the bytes read and their text; the arrays the rows fill are sized apart
+#: (:attr:`CsvRows.lines`). Read as a list of rows of strings, a log takes 10 to 20 times
+#: its size.
+CSV_TEXT_FACTOR = 2
+#: Memory of one parsed CSV cell [bytes]: a float64.
+CSV_CELL_BYTES = 8
 #: What a file of each kind is, for messages (``stat.S_IFMT`` of its mode).
 _KINDS = {
     stat.S_IFDIR: "a directory",
@@ -289,3 +297,52 @@ def read_regular_file(
         raise error(f"cannot read {what} {path}: {e.strerror or e}") from None
     finally:
         os.close(handle)
+
+
+_LINE = re.compile(r"[^\r\n]*(?:\r\n|\r|\n|$)")
+
+
+class CsvRows:
+    """The rows of a CSV file's text, parsed as they are iterated (one at a time: a file read
+    as a list of rows of strings takes 10 to 20 times its size). ``lines`` bounds how many
+    rows there are, for sizing what they fill; a malformed row is ``error`` naming ``path``
+    when it is reached."""
+
+    def __init__(self, text: str, path: str | os.PathLike, error: type[IlicError]) -> None:
+        self.text, self.path, self.error = text, path, error
+        self.lines = text.count("\n") + text.count("\r") + 1
+
+    def _physical_lines(self) -> Iterator[str]:
+        """The text's lines with their ends (``\\n``, ``\\r\\n`` or ``\\r``)."""
+        for match in _LINE.finditer(self.text):
+            if match.end() > match.start():
+                yield match.group()
+
+    def __iter__(self) -> Iterator[list[str]]:
+        try:
+            yield from csv.reader(self._physical_lines())
+        except csv.Error as e:
+            raise self.error(f"{self.path} is not a readable CSV file: {e}") from None
+
+    def within_budget(self, columns: int, what: str) -> None:
+        """Refuse to parse the rows into ``columns`` floats each if that is beyond the memory
+        budget, before anything is allocated."""
+        from ilic._validation import within_budget
+
+        estimate = CSV_CELL_BYTES * self.lines * columns
+        within_budget(estimate, f"{what} {self.path} ({self.lines} lines x {columns} columns)")
+
+
+def read_csv_rows(path: str | os.PathLike, what: str, error: type[IlicError]) -> CsvRows:
+    """The rows of a UTF-8 CSV file (a leading byte-order mark, as spreadsheets write, is
+    dropped), read through :func:`read_regular_file`; a file that is not UTF-8 text is
+    ``error``."""
+    data = read_regular_file(path, what, error, factor=CSV_TEXT_FACTOR)
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise error(
+            f"{path} is not a text (UTF-8) CSV file: byte {e.start} is {e.object[e.start]:#x}"
+        ) from None
+    del data
+    return CsvRows(text, path, error)

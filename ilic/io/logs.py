@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ilic.errors import InputError, LogError
-from ilic.io.files import read_regular_file, write_atomically
+from ilic.io.files import read_csv_rows, write_atomically
 from ilic.sim.record import TrialRecord
 
 #: Fewest samples a log may have (the FFT filter's minimum).
@@ -180,10 +180,12 @@ def write_log(
 def read_log(path: str | os.PathLike, joints: list[str], axes: tuple[str, ...]) -> TrialLog:
     """Read and check a trial log; errors name the file, the line and the problem."""
     path = Path(path)
-    rows = _read_rows(path, "log file")
-    if not rows:
+    rows = read_csv_rows(path, "log file", LogError)
+    lines = iter(rows)
+    first = next(lines, None)
+    if first is None:
         raise LogError(f"{path}: empty file")
-    header = [h.strip() for h in rows[0]]
+    header = [h.strip() for h in first]
     expected = log_columns(joints, axes)
     missing = [c for c in expected if c not in header]
     if missing:
@@ -199,9 +201,10 @@ def read_log(path: str | os.PathLike, joints: list[str], axes: tuple[str, ...]) 
         raise LogError(f"{path}: has {', '.join(present)} but not {', '.join(absent)}")
     columns = expected + (commanded if present else [])
     index = [header.index(c) for c in columns]
-    data = np.empty((len(rows) - 1, len(columns)))
+    rows.within_budget(len(columns), "reading log")
+    data = np.empty((rows.lines - 1, len(columns)))
     count = 0
-    for number, row in enumerate(rows[1:], start=2):
+    for number, row in enumerate(lines, start=2):
         if not row or all(not cell.strip() for cell in row):
             continue
         try:
@@ -227,21 +230,6 @@ def read_log(path: str | os.PathLike, joints: list[str], axes: tuple[str, ...]) 
     return TrialLog(time, q, force, feedforward, u, str(path))
 
 
-def _read_rows(path: Path, what: str) -> list[list[str]]:
-    """A CSV file's rows (a leading UTF-8 byte-order mark, as spreadsheets write, is
-    dropped); a file that is missing, not a regular file, beyond the memory budget
-    (:func:`ilic.io.files.read_regular_file`), not UTF-8 text or not CSV is a LogError."""
-    data = read_regular_file(path, what, LogError)
-    try:
-        return list(csv.reader(io.StringIO(data.decode("utf-8-sig"), newline="")))
-    except UnicodeDecodeError as e:
-        raise LogError(
-            f"{path} is not a text (UTF-8) CSV file: byte {e.start} is {e.object[e.start]:#x}"
-        ) from None
-    except (csv.Error, OSError) as e:
-        raise LogError(f"{path} is not a readable CSV file: {e}") from None
-
-
 def write_feedforward(path: str | os.PathLike, time: np.ndarray, m: np.ndarray, joints) -> Path:
     """m_{k+1} on the controller's grid: header ``time,m_<joint>...`` [s, N m or N],
     written atomically; a non-finite value is refused."""
@@ -254,10 +242,12 @@ def read_feedforward(path: str | os.PathLike, joints: list[str]) -> tuple[np.nda
     controller loads for its next trial); other columns, such as an export's q_d, are
     ignored; errors name the file and the line."""
     path = Path(path)
-    rows = _read_rows(path, "feedforward file")
-    if not rows:
+    rows = read_csv_rows(path, "feedforward file", LogError)
+    lines = iter(rows)
+    first = next(lines, None)
+    if first is None:
         raise LogError(f"{path}: empty file")
-    header = [h.strip() for h in rows[0]]
+    header = [h.strip() for h in first]
     expected = ["time", *(f"m_{j}" for j in joints)]
     missing = [c for c in expected if c not in header]
     if missing:
@@ -266,8 +256,9 @@ def read_feedforward(path: str | os.PathLike, joints: list[str]) -> tuple[np.nda
             f"{','.join(expected)}"
         )
     index = [header.index(c) for c in expected]
-    values, lines = [], []
-    for number, row in enumerate(rows[1:], start=2):
+    rows.within_budget(4 * len(expected), "reading feedforward")  # rows of Python floats
+    values, numbered = [], []
+    for number, row in enumerate(lines, start=2):
         if not row or all(not cell.strip() for cell in row):
             continue
         try:
@@ -277,13 +268,13 @@ def read_feedforward(path: str | os.PathLike, joints: list[str]) -> tuple[np.nda
         if not np.all(np.isfinite(numbers)):
             raise LogError(f"{path}, line {number}: NaN or infinite value")
         values.append(numbers)
-        lines.append(number)
+        numbered.append(number)
     if len(values) < 2:
         raise LogError(f"{path}: needs at least 2 samples, got {len(values)}")
     data = np.array(values)
     steps = np.diff(data[:, 0])
     if np.any(steps <= 0):
         k = int(np.argmax(steps <= 0)) + 1
-        raise LogError(f"{path}, line {lines[k]}: time must increase, got t = {data[k, 0]:g} s "
+        raise LogError(f"{path}, line {numbered[k]}: time must increase, got t = {data[k, 0]:g} s "
                        f"after {data[k - 1, 0]:g} s")  # fmt: skip
     return data[:, 0], data[:, 1:]

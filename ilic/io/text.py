@@ -10,8 +10,6 @@ Trajectory files: an ilic History (``.npz``: its reference q_d) or CSV with a he
 
 from __future__ import annotations
 
-import csv
-import io
 import os
 from pathlib import Path
 
@@ -21,7 +19,7 @@ from ilic.environments.base import Environment
 from ilic.environments.compliant_surface import CompliantSurface
 from ilic.environments.free_space import FreeSpace
 from ilic.errors import InputError, TrajectoryError
-from ilic.io.files import read_regular_file
+from ilic.io.files import read_csv_rows
 from ilic.io.history import History
 from ilic.reference import SampledTrajectory
 from ilic.tasks.base import TaskSpace
@@ -107,25 +105,20 @@ def load_trajectory(
         if q is None or q.shape[1] != len(joint_names):
             raise TrajectoryError(f"{path}: its reference does not have {len(joint_names)} joints")
         return SampledTrajectory(history.time, q)
-    data = read_regular_file(path, "trajectory file", TrajectoryError)
-    try:
-        rows = list(csv.reader(io.StringIO(data.decode("utf-8-sig"), newline="")))
-    except UnicodeDecodeError as e:
-        raise TrajectoryError(
-            f"{path} is not a text (UTF-8) CSV file: byte {e.start} is {e.object[e.start]:#x}"
-        ) from None
-    except (csv.Error, OSError) as e:
-        raise TrajectoryError(f"{path} is not a readable CSV file: {e}") from None
-    if not rows:
+    rows = read_csv_rows(path, "trajectory file", TrajectoryError)
+    lines = iter(rows)
+    first = next(lines, None)
+    if first is None:
         raise TrajectoryError(f"{path}: empty file")
-    header = [h.strip() for h in rows[0]]
+    header = [h.strip() for h in first]
     expected = ["time", *joint_names]
     if header != expected:
         raise TrajectoryError(
             f"{path}, line 1: header must be {','.join(expected)}, got {','.join(header)}"
         )
-    data, lines = [], []
-    for number, row in enumerate(rows[1:], start=2):
+    rows.within_budget(len(expected) + 5, "reading trajectory")  # and a line number per row
+    array, count, numbered = np.empty((rows.lines - 1, len(expected))), 0, []
+    for number, row in enumerate(lines, start=2):
         if not row:
             continue
         if len(row) != len(expected):
@@ -138,17 +131,18 @@ def load_trajectory(
             raise TrajectoryError(f"{path}, line {number}: not a number in {row}") from None
         if not all(np.isfinite(values)):
             raise TrajectoryError(f"{path}, line {number}: non-finite value in {row}")
-        data.append(values)
-        lines.append(number)
-    if len(data) < 6:
-        raise TrajectoryError(f"{path}: needs at least 6 samples, got {len(data)}")
-    array = np.array(data)
+        array[count] = values
+        count += 1
+        numbered.append(number)
+    if count < 6:
+        raise TrajectoryError(f"{path}: needs at least 6 samples, got {count}")
+    array = array[:count]
     if array[0, 0] != 0.0:  # the trial's samples are t_i = i / f_s from 0
         raise TrajectoryError(f"{path}, line 2: time must start at 0 s (the trial's first "
                               f"sample), got {array[0, 0]:g} s")  # fmt: skip
     steps = np.diff(array[:, 0])
     if np.any(steps <= 0):
-        bad = lines[int(np.argmax(steps <= 0)) + 1]
+        bad = numbered[int(np.argmax(steps <= 0)) + 1]
         raise TrajectoryError(f"{path}, line {bad}: time must increase")
     if limits is not None:
         lower, upper = (np.asarray(a, dtype=float) for a in limits)
@@ -161,7 +155,7 @@ def load_trajectory(
             if outside.any():
                 i = int(np.argmax(outside))
                 raise TrajectoryError(
-                    f"{path}, line {lines[i]}: {name} = {q[i]:.6g} is far outside {name}'s "
+                    f"{path}, line {numbered[i]}: {name} = {q[i]:.6g} is far outside {name}'s "
                     f"range [{lower[j]:.6g}, {upper[j]:.6g}]"
                 )
     return SampledTrajectory(array[:, 0], array[:, 1:])
