@@ -10,6 +10,7 @@ saved).
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import sys
 import tempfile
@@ -44,6 +45,14 @@ from ilic.cli.common import (
 )
 from ilic.errors import IlicError, Interrupted, LimitError, OutputError
 
+#: The errors of the system, not of ilic, that a file operation meets (a read-only or full
+#: filesystem, no permission, a name too long): exit 2 naming the file, wherever they occur.
+SYSTEM_ERRNOS = frozenset(
+    getattr(errno, name)
+    for name in ("EROFS", "ENOSPC", "EDQUOT", "EACCES", "EPERM", "ENAMETOOLONG", "EFBIG", "EIO",
+                 "ELOOP", "EMFILE", "ENFILE", "ENOTDIR", "EISDIR", "ENXIO")
+    if hasattr(errno, name)
+)  # fmt: skip
 #: The exit status of a command whose standard output was closed early (piped into
 #: ``head``): as if SIGPIPE had killed it, 128 + 13.
 EXIT_BROKEN_PIPE = 141
@@ -258,5 +267,11 @@ def _run(parser: argparse.ArgumentParser, argv: list[str]) -> int:
         return exit_status(2)
     except BrokenPipeError:  # stdout closed early (piped into head): as if killed by SIGPIPE
         return EXIT_BROKEN_PIPE
+    except OSError as e:
+        if e.errno not in SYSTEM_ERRNOS:
+            return report_bug(e)
+        where = f"{e.filename}: " if e.filename else ""  # the file, or what the system says
+        print(f"error: {where}{e.strerror or e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except Exception as e:  # a bug: one line, the traceback in a file
         return report_bug(e)

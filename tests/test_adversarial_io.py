@@ -1,0 +1,409 @@
+"""Hostile places to read from and write to, case by case: an output on a read-only
+filesystem, a file name at the filesystem's limit, standard output on a full device or a
+closed pipe, an output that is a lock file or a folder's name; inputs that are FIFOs,
+devices, sockets or directories, inputs nested too deeply to parse, and inputs too large for
+the memory budget. Every case exits 2 with exactly one line on stderr (never a traceback),
+never hangs, and leaves every input's sha256 unchanged."""
+
+from __future__ import annotations
+
+import errno
+import hashlib
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import zipfile
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ilic
+from ilic.cli.main import main
+from ilic.errors import HistoryError, OutputError
+from ilic.experiments.experiment_file import bundled_experiment
+from ilic.io import files as ilic_files
+from ilic.io.files import remove_stale_temporaries, temporary_path, write_atomically
+from ilic.io.history import History
+from ilic.robot import bundled_urdf
+
+GAINS = ["--Mm", "50,40,40", "--Cm", "200,200,200", "--Km", "800,1000,1000"]
+FS = "100"
+DEEP = 100_000  # levels of nesting: far beyond Python's recursion limit
+REPO = Path(__file__).resolve().parents[1]
+
+
+def sha256_of(folder: Path) -> dict[str, str]:
+    """sha256 of every regular file under ``folder`` (FIFOs and sockets are skipped; the
+    sparse 10 GB file by its size and modification time)."""
+    digests = {}
+    for path in sorted(folder.rglob("*")):
+        if path.is_file():
+            status = path.stat()
+            digests[str(path.relative_to(folder))] = (
+                f"{status.st_size}:{status.st_mtime_ns}" if status.st_size > 2**26
+                else hashlib.sha256(path.read_bytes()).hexdigest()
+            )  # fmt: skip
+    return digests
+
+
+def experiment_with(folder: Path, name: str, old: str, new: str) -> None:
+    text = bundled_experiment("tt3000").read_text()
+    assert old in text, name
+    (folder / name).write_text(text.replace(old, new))
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory) -> Path:
+    """A trajectory, a URDF, a history (directory and .npz), a learner state and a log; and
+    the hostile inputs: FIFOs, a socket, deep nesting, a sparse 10 GB log, an .npz whose
+    header declares a huge array."""
+    folder = tmp_path_factory.mktemp("adversarial") / "in"
+    folder.mkdir()
+    time_ = np.arange(60) / float(FS)
+    q, _, _ = ilic.reference.paper_reference(244.0).evaluate(time_)
+    rows = "\n".join(",".join(repr(float(v)) for v in (t, *r)) for t, r in zip(time_, q, strict=True))
+    (folder / "t.csv").write_text("time,joint1,joint2,joint3\n" + rows + "\n")
+    shutil.copy(bundled_urdf("tt3000"), folder / "arm.urdf")
+    robot = ilic.load_robot("tt3000")
+    settings = ilic.TrialSettings(float(FS), 60)
+    trajectory = ilic.reference.SampledTrajectory(time_, q)
+    impedance = ilic.TargetImpedance([50.0, 40.0, 40.0], [200.0] * 3, [800.0, 1000.0, 1000.0])
+    gains = ilic.FeedbackGains([16000.0, 400.0, 200.0], [1600.0, 40.0, 20.0])
+    setup = ilic.Setup(robot, ilic.JointSpace(robot), impedance, gains, trajectory, settings)
+    history = ilic.learn(setup, ilic.LearningLaw(np.diag([0.5, 0.1, 0.05])), 2, progress=False)
+    history.save(folder / "h.npz")
+    history.save(folder / "hdir")
+    assert main(["learn-init", "--robot", str(folder / "arm.urdf"), "--trajectory",
+                 str(folder / "t.csv"), "--fs", FS, *GAINS, "--L", "0.5,0.1,0.05", "--cutoff",
+                 "10", "--out", str(folder / "s.npz")]) == 0  # fmt: skip
+    log = "\n".join(",".join(repr(float(v)) for v in (t, *r, 0, 0, 0, 0, 0, 0))
+                    for t, r in zip(time_, q, strict=True))  # fmt: skip
+    header = ",".join(["time", *(f"{c}_joint{j}" for c in "qFm" for j in (1, 2, 3))])
+    (folder / "log.csv").write_text(header + "\n" + log + "\n")
+    shutil.copy(bundled_experiment("tt3000"), folder / "exp.toml")
+    (folder / "empty").mkdir()
+    # not regular files
+    for name in ("fifo.csv", "fifo.npz", "fifo.toml", "fifo.mcap", "fifo.urdf"):
+        os.mkfifo(folder / name)
+    (folder / "bag").mkdir()
+    os.mkfifo(folder / "bag" / "metadata.yaml")
+    with socket.socket(socket.AF_UNIX) as server:
+        server.bind(str(folder / "sock.csv"))  # the socket's file stays
+    for name, file in (("ref_zero.toml", "/dev/zero"), ("ref_fifo.toml", folder / "fifo.csv"),
+                       ("ref_dir.toml", folder / "empty"), ("ref_big.toml", folder / "big.csv")):
+        experiment_with(folder, name, 'kind = "paper"                    # eq. 61, T = 3600 / f_s',
+                        f'kind = "csv"\nfile = "{file}"')  # fmt: skip
+    # nested too deeply
+    (folder / "deep_array.toml").write_text("a = " + "[" * DEEP + "]" * DEEP + "\n")
+    (folder / "deep_table.toml").write_text("a = " + "{b = " * DEEP + "1" + "}" * DEEP + "\n")
+    (folder / "deep_sweep.toml").write_text("name = " + "[" * DEEP + "]" * DEEP + "\n")
+    shutil.copytree(folder / "hdir", folder / "deep_hdir")
+    (folder / "deep_hdir" / "history.json").write_text("[" * DEEP + "]" * DEEP)
+    shutil.copytree(folder / "hdir", folder / "fifo_hdir")
+    (folder / "fifo_hdir" / "history.json").unlink()
+    os.mkfifo(folder / "fifo_hdir" / "history.json")
+    with np.load(folder / "s.npz") as archive:
+        state = {k: archive[k] for k in archive.files}
+    deep = ("[" * DEEP + "]" * DEEP).encode()
+    np.savez(folder / "deep_state.npz", **{**state, "state.json": np.frombuffer(deep, np.uint8)})
+    # beyond the budget: a sparse 10 GB log, an .npz declaring a 24 GB array
+    with open(folder / "big.csv", "wb") as stream:
+        stream.write((header + "\n").encode())
+        stream.truncate(10 * 2**30)
+    with zipfile.ZipFile(folder / "huge_state.npz", "w") as archive:
+        for key, value in state.items():
+            if key != "feedforward":
+                archive.writestr(f"{key}.npy", _npy(value))
+        huge = np.lib.format.header_data_from_array_1_0(np.zeros(3))
+        huge["shape"] = (10**9, 3)
+        stream = _HeaderOnly()
+        np.lib.format.write_array_header_1_0(stream, huge)
+        archive.writestr("feedforward.npy", stream.data + b"\0" * 64)
+    return folder
+
+
+def _npy(value: np.ndarray) -> bytes:
+    import io
+
+    stream = io.BytesIO()
+    np.save(stream, value)
+    return stream.getvalue()
+
+
+class _HeaderOnly:
+    """A stream that collects what numpy's header writer writes."""
+
+    def __init__(self) -> None:
+        self.data = b""
+
+    def write(self, data: bytes) -> None:
+        self.data += data
+
+
+@pytest.fixture(autouse=True)
+def no_hang() -> Iterator[None]:
+    """A case that blocks (a FIFO opened for reading) fails after 30 s instead of hanging."""
+
+    def stop(number: int, frame: object) -> None:
+        raise TimeoutError("the case hung")
+
+    previous = signal.signal(signal.SIGALRM, stop)
+    signal.alarm(30)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def run_case(argv: list[str], folder: Path, capsys) -> tuple[int, list[str], str]:
+    """Run ``argv`` ({D}: the inputs' folder); (exit code, stderr's lines but warnings,
+    stdout), checking that no input changed."""
+    before = sha256_of(folder)
+    status = main([a.replace("{D}", str(folder)) for a in argv])
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.err
+    after = sha256_of(folder)
+    assert {k: after.get(k) for k in before} == before  # inputs unchanged
+    lines = [line for line in captured.err.splitlines() if not line.startswith("warning: ")]
+    return status, lines, captured.out
+
+
+CHECK = ["check-gains", "--fs", FS, *GAINS, "--L", "0.5"]
+STEP = ["learn-step", "--state", "{D}/s.npz", "--out", "{D}/m.csv"]
+NOT_REGULAR = "is not a regular file: it is"
+
+# (case, argv, start of the one line on stderr, ILIC_MEMORY_BUDGET or None); exit code 2
+CASES = [
+    # inputs that are not regular files: refused, never opened for reading (no hang)
+    ("trajectory is a FIFO", [*CHECK, "--trajectory", "{D}/fifo.csv"],
+     f"error: trajectory file {{D}}/fifo.csv {NOT_REGULAR} a FIFO", None),
+    ("history trajectory is a FIFO", [*CHECK, "--trajectory", "{D}/fifo.npz"],
+     f"error: history file {{D}}/fifo.npz {NOT_REGULAR} a FIFO", None),
+    ("trajectory is /dev/zero", [*CHECK, "--trajectory", "/dev/zero"],
+     f"error: trajectory file /dev/zero {NOT_REGULAR} a character device", None),
+    ("trajectory is a socket", [*CHECK, "--trajectory", "{D}/sock.csv"],
+     f"error: trajectory file {{D}}/sock.csv {NOT_REGULAR} a socket", None),
+    ("history.json is a FIFO", [*CHECK, "--trajectory", "{D}/fifo_hdir"],
+     f"error: history manifest {{D}}/fifo_hdir/history.json {NOT_REGULAR} a FIFO", None),
+    ("log is a FIFO", [*STEP, "--log", "{D}/fifo.csv"],
+     f"error: log file {{D}}/fifo.csv {NOT_REGULAR} a FIFO", None),
+    ("log is /dev/zero", [*STEP, "--log", "/dev/zero"],
+     f"error: log file /dev/zero {NOT_REGULAR} a character device", None),
+    ("MCAP log is a FIFO", [*STEP, "--log", "{D}/fifo.mcap", "--joint-states", "/j",
+     "--wrench", "/w"], f"error: bag {{D}}/fifo.mcap {NOT_REGULAR} a FIFO", None),
+    ("bag folder holds a FIFO", [*STEP, "--log", "{D}/bag", "--joint-states", "/j",
+     "--wrench", "/w"], f"error: bag's file {{D}}/bag/metadata.yaml {NOT_REGULAR} a FIFO", None),
+    ("state is a FIFO", ["learn-status", "{D}/fifo.npz"],
+     f"error: learner state {{D}}/fifo.npz {NOT_REGULAR} a FIFO", None),
+    ("state is /dev/zero", ["learn-status", "/dev/zero"],
+     f"error: learner state /dev/zero {NOT_REGULAR} a character device", None),
+    ("experiment is a FIFO", ["simulate", "{D}/fifo.toml", "--log-out", "{D}/l.csv"],
+     f"error: experiment file {{D}}/fifo.toml {NOT_REGULAR} a FIFO", None),
+    ("experiment is /dev/zero", ["simulate", "/dev/zero", "--log-out", "{D}/l.csv"],
+     f"error: experiment file /dev/zero {NOT_REGULAR} a character device", None),
+    ("reference.file is /dev/zero", ["simulate", "{D}/ref_zero.toml", "--log-out",
+     "{D}/l.csv"], "error: {D}/ref_zero.toml, line ", None),
+    ("reference.file is a FIFO", ["simulate", "{D}/ref_fifo.toml", "--log-out", "{D}/l.csv"],
+     "error: {D}/ref_fifo.toml, line ", None),
+    ("reference.file is a directory", ["simulate", "{D}/ref_dir.toml", "--log-out",
+     "{D}/l.csv"], "error: {D}/ref_dir.toml, line ", None),
+    ("feedforward is a FIFO", ["simulate", "{D}/exp.toml", "--feedforward", "{D}/fifo.csv",
+     "--log-out", "{D}/l.csv"], f"error: feedforward file {{D}}/fifo.csv {NOT_REGULAR} a FIFO",
+     None),
+    ("feedforward is a directory", ["simulate", "{D}/exp.toml", "--feedforward", "{D}/empty",
+     "--log-out", "{D}/l.csv"],
+     f"error: feedforward file {{D}}/empty {NOT_REGULAR} a directory", None),
+    ("sweep file is a FIFO", ["sweep", "{D}/fifo.toml"],
+     f"error: sweep file {{D}}/fifo.toml {NOT_REGULAR} a FIFO", None),
+    ("URDF is a FIFO", ["robot-info", "{D}/fifo.urdf"], "error: URDF path is not a file", None),
+    # nested too deeply to parse
+    ("experiment: arrays nested 1e5 deep", ["simulate", "{D}/deep_array.toml", "--log-out",
+     "{D}/l.csv"], "error: {D}/deep_array.toml: not valid TOML: nested deeper than", None),
+    ("experiment: tables nested 1e5 deep", ["simulate", "{D}/deep_table.toml", "--log-out",
+     "{D}/l.csv"], "error: {D}/deep_table.toml: not valid TOML: nested deeper than", None),
+    ("sweep: nested 1e5 deep", ["sweep", "{D}/deep_sweep.toml"],
+     "error: {D}/deep_sweep.toml: not valid TOML: nested deeper than", None),
+    ("history.json nested 1e5 deep", [*CHECK, "--trajectory", "{D}/deep_hdir"],
+     "error: {D}/deep_hdir/history.json is not a readable ilic history: nested deeper", None),
+    ("state.json nested 1e5 deep", ["learn-status", "{D}/deep_state.npz"],
+     "error: {D}/deep_state.npz is not a readable learner state (truncated?): nested", None),
+    ("--set nested 1e5 deep", ["sweep", "tt3000_map", "--dry-run", "--set",
+     "trials=" + "[" * DEEP + "]" * DEEP], "error: ", None),
+    # beyond the memory budget: refused before anything is read
+    ("a 10 GB log with --resample", [*STEP, "--log", "{D}/big.csv", "--resample"],
+     "error: reading log file {D}/big.csv (10737418240 bytes) would need about 21.5 GB, above "
+     "the memory budget of 52.4 MB", "50M"),
+    ("a 10 GB trajectory", [*CHECK, "--trajectory", "{D}/big.csv"],
+     "error: reading trajectory file {D}/big.csv (10737418240 bytes) would need about", "50M"),
+    ("a 10 GB reference.file", ["simulate", "{D}/ref_big.toml", "--log-out", "{D}/l.csv"],
+     "error: {D}/ref_big.toml, line ", "50M"),
+    ("an .npz declaring a 24 GB array", ["learn-status", "{D}/huge_state.npz"],
+     "error: reading learner state {D}/huge_state.npz would need about 24 GB", "50M"),
+    # outputs in wrong places
+    ("learn-step --out is the state's lock", [*STEP[:3], "--log", "{D}/log.csv", "--out",
+     "{D}/s.npz.lock"], "error: --out {D}/s.npz.lock is the lock file of {D}/s.npz", None),
+    ("simulate --log-out is a lock", ["simulate", "{D}/exp.toml", "--log-out",
+     "{D}/s.npz.lock"], "error: --log-out {D}/s.npz.lock is the lock file of {D}/s.npz", None),
+    ("--log-out DIR/", ["simulate", "{D}/exp.toml", "--log-out", "{D}/new/"],
+     "error: cannot write --log-out {D}/new/: it names a folder", None),
+    ("learn-step --out DIR/", [*STEP[:3], "--log", "{D}/log.csv", "--out", "{D}/new/"],
+     "error: cannot write --out {D}/new/: it names a folder", None),
+    ("check-gains --profile DIR/", [*CHECK, "--trajectory", "{D}/t.csv", "--profile",
+     "{D}/new/"], "error: cannot write --profile {D}/new/: it names a folder", None),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("case", "argv", "message", "budget"), CASES, ids=[c[0] for c in CASES])
+def test_hostile_input_or_output(case, argv, message, budget, inputs, capsys, monkeypatch):
+    """Exit 2, one line (the expected one), no traceback, inputs unchanged, no hang."""
+    if budget:
+        monkeypatch.setenv("ILIC_MEMORY_BUDGET", budget)
+    status, lines, _ = run_case(argv, inputs, capsys)
+    assert status == 2, (case, lines)
+    assert len(lines) == 1 and lines[0].startswith(message.replace("{D}", str(inputs))), lines
+    assert not (inputs / "new").exists()  # DIR/ is never written as a file named DIR
+
+
+# -- outputs on a read-only filesystem ------------------------------------------------------
+@pytest.fixture(scope="module")
+def read_only(tmp_path_factory) -> Iterator[Path]:
+    """A read-only tmpfs (needs mount, as root); else the test is skipped."""
+    folder = tmp_path_factory.mktemp("read_only")
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=1M", "tmpfs", str(folder)],
+                          capture_output=True, check=False)  # fmt: skip
+    if done.returncode != 0:
+        pytest.skip("cannot mount a read-only tmpfs here (the cleanup is also tested without)")
+    try:
+        yield folder
+    finally:
+        subprocess.run(["umount", str(folder)], check=False)
+
+
+READ_ONLY = [
+    ("simulate --log-out", ["simulate", "{D}/exp.toml", "--log-out", "{R}/l.csv"],
+     "error: cannot write {R}/l.csv: Read-only file system"),
+    ("learn-init --out", ["learn-init", "--trajectory", "{D}/t.csv", "--fs", FS, *GAINS,
+     "--L", "0.5", "--out", "{R}/s.npz"], "error: cannot write {R}/s.npz: Read-only file"),
+    ("export --out", ["export", "{D}/h.npz", "--out", "{R}/m"],
+     "error: cannot write {R}/m.csv: Read-only file system"),
+    ("check-gains --profile", [*CHECK, "--trajectory", "{D}/t.csv", "--profile", "{R}/p.csv"],
+     "error: cannot write {R}/p.csv: Read-only file system"),
+    ("learn-step --out", [*STEP[:3], "--log", "{D}/log.csv", "--out", "{R}/m.csv"],
+     "error: cannot write {R}/m.csv: Read-only file system"),
+    ("run --out", ["run", "{D}/exp.toml", "--trials", "1", "--no-figures", "--no-viewer",
+     "--no-progress", "--out", "{R}/r"], "error: "),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("case", "argv", "message"), READ_ONLY, ids=[c[0] for c in READ_ONLY])
+def test_an_output_on_a_read_only_filesystem(case, argv, message, inputs, read_only, capsys):
+    """Exit 2 naming the output, one line; the learner state is unchanged."""
+    argv = [a.replace("{R}", str(read_only)) for a in argv]
+    status, lines, _ = run_case(argv, inputs, capsys)
+    assert status == 2, (case, lines)
+    expected = message.replace("{R}", str(read_only)).replace("{D}", str(inputs))
+    assert len(lines) == 1 and lines[0].startswith(expected), lines
+    assert str(read_only) in lines[0]
+
+
+def test_a_cleanup_that_fails_never_hides_the_error(tmp_path, monkeypatch) -> None:
+    """Where the temporary file cannot be made nor removed (a read-only filesystem), the
+    OutputError names the target, not the cleanup's second error."""
+
+    def refuse(*args: object, **kwargs: object) -> None:
+        raise OSError(errno.EROFS, os.strerror(errno.EROFS))
+
+    monkeypatch.setattr(ilic_files.os, "open", refuse)
+    monkeypatch.setattr(ilic_files.os, "unlink", refuse)
+    with pytest.raises(OutputError, match=rf"^cannot write {tmp_path}/x: Read-only file system$"):
+        write_atomically(tmp_path / "x", lambda stream: stream.write(b"x"))
+
+
+# -- file names at the filesystem's limit ----------------------------------------------------
+def test_a_250_character_name_is_written(inputs, tmp_path, capsys) -> None:
+    """A legal name of 250 characters (its temporary name shortened); nothing else is left."""
+    out = tmp_path / ("a" * 246 + ".csv")
+    status, lines, _ = run_case(["simulate", "{D}/exp.toml", "--log-out", str(out)], inputs,
+                                capsys)  # fmt: skip
+    assert status == 0, lines
+    assert [p.name for p in tmp_path.iterdir()] == [out.name]
+    assert ilic.io.logs.read_log(out, ["joint1", "joint2", "joint3"], ("joint1", "joint2",
+                                                                        "joint3")).samples > 0
+
+
+def test_a_long_names_stale_temporary_is_removed(tmp_path) -> None:
+    """A killed writer's temporary file of a long name is found and removed by the next
+    write, and a name of 255 bytes (non-ASCII too) gets a temporary name within the limit."""
+    for name in ("b" * 255, "é" * 127, "short.csv"):
+        target = tmp_path / name
+        temporary = temporary_path(target)
+        assert len(os.fsencode(temporary.name)) <= 255
+        dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                              capture_output=True, text=True, check=True).stdout.strip()  # fmt: skip
+        stale = temporary.with_name(temporary.name.replace(f".{os.getpid()}.", f".{dead}."))
+        stale.write_bytes(b"left by a killed writer")
+        assert remove_stale_temporaries(target) == [stale]
+        write_atomically(target, lambda stream: stream.write(b"x"))
+        assert sorted(p.name for p in tmp_path.iterdir()) == [target.name]
+        target.unlink()
+
+
+# -- standard output ------------------------------------------------------------------------
+def ilic_process(argv: list[str], stdout: object) -> subprocess.CompletedProcess:
+    environment = {**os.environ, "PYTHONPATH": str(REPO)}
+    return subprocess.run([sys.executable, "-m", "ilic.cli", *argv], stdout=stdout,
+                          stderr=subprocess.PIPE, text=True, env=environment, timeout=60,
+                          check=False)  # fmt: skip
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="no /dev/full")
+@pytest.mark.parametrize("argv", [["robot-info", "tt3000"], ["robot-info", "tt3000", "--json"],
+                                  ["--version"], ["--help"]], ids=" ".join)  # fmt: skip
+def test_stdout_on_a_full_device(argv) -> None:
+    """``ilic ... > /dev/full``: exit 2, one line, no traceback (also not at exit)."""
+    with open("/dev/full", "w") as full:
+        done = ilic_process(argv, full)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.splitlines() == ["error: cannot write to standard output: No space left "
+                                        "on device"]  # fmt: skip
+
+
+def test_stdout_closed_early_is_a_quiet_sigpipe_exit() -> None:
+    """Standard output closed before ilic writes (``ilic ... | head -0``): 141, nothing on
+    stderr."""
+    read, write = os.pipe()
+    os.close(read)
+    try:
+        done = ilic_process(["robot-info", "tt3000", "--json"], write)
+    finally:
+        os.close(write)
+    assert (done.returncode, done.stderr) == (141, "")
+
+
+# -- the API --------------------------------------------------------------------------------
+def test_history_load_of_hostile_files(inputs) -> None:
+    """History.load: deep nesting and a FIFO are HistoryErrors naming the file."""
+    with pytest.raises(HistoryError, match="history.json is not a readable ilic history: nest"):
+        History.load(inputs / "deep_hdir")
+    with pytest.raises(HistoryError, match=f"history file {inputs}/fifo.npz is not a regular"):
+        History.load(inputs / "fifo.npz")
+
+
+def test_json_and_toml_nesting_bound() -> None:
+    """Documents nested to the bound read; one level more is a ValueError, not a crash."""
+    from ilic.io import strict_json
+
+    bound = strict_json.MAX_NESTING
+    assert strict_json.nesting_depth(strict_json.loads("[" * bound + "]" * bound)) == bound
+    with pytest.raises(ValueError, match="nested deeper than"):
+        strict_json.loads("[" * (bound + 1) + "]" * (bound + 1))
+    with pytest.raises(ValueError, match="nested deeper than"):
+        strict_json.toml_loads("a = " + "[" * (bound + 1) + "]" * (bound + 1))
+    assert json.dumps(strict_json.toml_loads("a = [[1]]")) == '{"a": [[1]]}'
