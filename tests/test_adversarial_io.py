@@ -67,7 +67,9 @@ def inputs(tmp_path_factory) -> Path:
     folder.mkdir()
     time_ = np.arange(60) / float(FS)
     q, _, _ = ilic.reference.paper_reference(244.0).evaluate(time_)
-    rows = "\n".join(",".join(repr(float(v)) for v in (t, *r)) for t, r in zip(time_, q, strict=True))
+    rows = "\n".join(
+        ",".join(repr(float(v)) for v in (t, *r)) for t, r in zip(time_, q, strict=True)
+    )
     (folder / "t.csv").write_text("time,joint1,joint2,joint3\n" + rows + "\n")
     shutil.copy(bundled_urdf("tt3000"), folder / "arm.urdf")
     robot = ilic.load_robot("tt3000")
@@ -95,8 +97,9 @@ def inputs(tmp_path_factory) -> Path:
     os.mkfifo(folder / "bag" / "metadata.yaml")
     with socket.socket(socket.AF_UNIX) as server:
         server.bind(str(folder / "sock.csv"))  # the socket's file stays
-    for name, file in (("ref_zero.toml", "/dev/zero"), ("ref_fifo.toml", folder / "fifo.csv"),
-                       ("ref_dir.toml", folder / "empty"), ("ref_big.toml", folder / "big.csv")):
+    references = {"ref_zero.toml": "/dev/zero", "ref_fifo.toml": folder / "fifo.csv",
+                  "ref_dir.toml": folder / "empty", "ref_big.toml": folder / "big.csv"}  # fmt: skip
+    for name, file in references.items():
         experiment_with(folder, name, 'kind = "paper"                    # eq. 61, T = 3600 / f_s',
                         f'kind = "csv"\nfile = "{file}"')  # fmt: skip
     # nested too deeply
@@ -334,8 +337,8 @@ def test_a_250_character_name_is_written(inputs, tmp_path, capsys) -> None:
                                 capsys)  # fmt: skip
     assert status == 0, lines
     assert [p.name for p in tmp_path.iterdir()] == [out.name]
-    assert ilic.io.logs.read_log(out, ["joint1", "joint2", "joint3"], ("joint1", "joint2",
-                                                                        "joint3")).samples > 0
+    joints = ["joint1", "joint2", "joint3"]
+    assert ilic.io.logs.read_log(out, joints, tuple(joints)).samples == 3600
 
 
 def test_a_long_names_stale_temporary_is_removed(tmp_path) -> None:
@@ -345,8 +348,9 @@ def test_a_long_names_stale_temporary_is_removed(tmp_path) -> None:
         target = tmp_path / name
         temporary = temporary_path(target)
         assert len(os.fsencode(temporary.name)) <= 255
-        dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
-                              capture_output=True, text=True, check=True).stdout.strip()  # fmt: skip
+        finished = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                                  capture_output=True, text=True, check=True)  # fmt: skip
+        dead = finished.stdout.strip()
         stale = temporary.with_name(temporary.name.replace(f".{os.getpid()}.", f".{dead}."))
         stale.write_bytes(b"left by a killed writer")
         assert remove_stale_temporaries(target) == [stale]
