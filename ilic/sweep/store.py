@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any, BinaryIO
 
 from ilic.errors import SweepError
-from ilic.io.files import write_atomically
+from ilic.io.files import check_regular_file, write_atomically
 from ilic.io.strict_json import dumps as strict_json
 from ilic.io.strict_json import jsonable as strict
 
@@ -74,8 +74,7 @@ def read_results(path: str | os.PathLike, rows: bool = True) -> SweepResults:
     """Read a results file written by a sweep (SweepError if it is not one, or, with
     ``rows``, if a row is damaged: :func:`check_rows`)."""
     path = check_format(path)
-    if not path.is_file():
-        raise SweepError(f"results file not found: {path}")
+    check_regular_file(path, "results file", SweepError)
     try:
         results = _read_parquet(path) if path.suffix.lower() == ".parquet" else _read_csv(path)
         return check_rows(results) if rows else results

@@ -141,7 +141,10 @@ def _attach_mesh(
         )
     name = f"ilic_{link}_{len(assets)}"
     if found.suffix.lower() in MUJOCO_MESH_FORMATS:
-        assets[name + found.suffix.lower()] = found.read_bytes()
+        from ilic.io.files import read_regular_file
+
+        what = f"link {link!r}'s collision mesh"
+        assets[name + found.suffix.lower()] = read_regular_file(found, what, MujocoError, factor=1)
         mesh.set("filename", name + found.suffix.lower())
         return
     try:
