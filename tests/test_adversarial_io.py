@@ -14,6 +14,7 @@ import os
 import shutil
 import signal
 import socket
+import stat
 import subprocess
 import sys
 import zipfile
@@ -93,6 +94,10 @@ def inputs(tmp_path_factory) -> Path:
     # not regular files
     for name in ("fifo.csv", "fifo.npz", "fifo.toml", "fifo.mcap", "fifo.urdf"):
         os.mkfifo(folder / name)
+    try:  # a /dev/null of its own: an output that replaced it would do no harm
+        os.mknod(folder / "null", 0o666 | stat.S_IFCHR, os.makedev(1, 3))
+    except OSError:  # not root
+        os.mkfifo(folder / "null")
     (folder / "bag").mkdir()
     os.mkfifo(folder / "bag" / "metadata.yaml")
     with socket.socket(socket.AF_UNIX) as server:
@@ -258,6 +263,14 @@ CASES = [
      "error: cannot write --log-out {D}/new/: it names a folder", None),
     ("learn-step --out DIR/", [*STEP[:3], "--log", "{D}/log.csv", "--out", "{D}/new/"],
      "error: cannot write --out {D}/new/: it names a folder", None),
+    ("--log-out is a FIFO", ["simulate", "{D}/exp.toml", "--log-out", "{D}/fifo.csv"],
+     "error: cannot write --log-out {D}/fifo.csv: it is a FIFO (named pipe), not a regular",
+     None),
+    ("--profile is a device", [*CHECK, "--trajectory", "{D}/t.csv", "--profile", "{D}/null"],
+     "error: cannot write --profile {D}/null: it is a", None),
+    ("learn-init --out is a socket", ["learn-init", "--trajectory", "{D}/t.csv", "--fs", FS,
+     *GAINS, "--L", "0.5", "--out", "{D}/sock.csv"],
+     "error: cannot write --out {D}/sock.csv: it is a socket, not a regular file", None),
     ("check-gains --profile DIR/", [*CHECK, "--trajectory", "{D}/t.csv", "--profile",
      "{D}/new/"], "error: cannot write --profile {D}/new/: it names a folder", None),
 ]  # fmt: skip
@@ -272,6 +285,8 @@ def test_hostile_input_or_output(case, argv, message, budget, inputs, capsys, mo
     assert status == 2, (case, lines)
     assert len(lines) == 1 and lines[0].startswith(message.replace("{D}", str(inputs))), lines
     assert not (inputs / "new").exists()  # DIR/ is never written as a file named DIR
+    for name in ("fifo.csv", "null", "sock.csv"):  # outputs never replace what is not a file
+        assert not (inputs / name).is_file()
 
 
 # -- outputs on a read-only filesystem ------------------------------------------------------

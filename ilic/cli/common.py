@@ -60,7 +60,8 @@ def check_outputs(
     link: same device and inode), or a directory that holds an input or is inside one (an
     output directory's files would replace it). Also refuse two outputs that are one file,
     an output whose place is a file (``out/x`` where ``out`` is a file), a file output
-    that is an existing directory or whose name ends in ``/`` (a folder's name), and an
+    that exists and is not a regular file (a directory, a FIFO, a device such as
+    ``/dev/null``) or whose name ends in ``/`` (a folder's name), and an
     output that is the lock file ``X.lock`` of a file ``X`` (a learner state's, which a
     ``learn-step`` holds). ``inputs``, ``outputs`` (files) and ``folders`` (output
     directories, e.g. a history) map an option's name (``--log``) to its path; None and
@@ -104,8 +105,14 @@ def check_outputs(
                 if not parent.is_dir():
                     raise OutputError(f"cannot write {option} {path}: {parent} is not a directory")
                 break
-        if option in files and path.is_dir():
-            raise OutputError(f"cannot write {option} {path}: it is a directory")
+        if option in files:
+            from ilic.io.files import refuse_special_output
+
+            try:
+                refuse_special_output(path)
+            except OutputError as e:
+                what = str(e).replace("cannot write ", f"cannot write {option} ", 1)
+                raise OutputError(what) from None
         written.append((option, path, resolved))
 
 

@@ -127,10 +127,25 @@ def _sync_directory(folder: Path) -> None:
         os.close(handle)
 
 
-def prepare_parent(path: Path) -> None:
-    """Create ``path``'s folder if needed; an OutputError if it cannot be a file's place."""
-    if path.is_dir():
+def refuse_special_output(path: str | os.PathLike) -> None:
+    """An OutputError if ``path`` exists and is not a regular file: a directory, or a FIFO, a
+    device or a socket, which the rename of an atomic write would replace by a file (as
+    root, ``/dev/null`` itself)."""
+    try:
+        status = os.stat(path)
+    except (OSError, ValueError):
+        return
+    if stat.S_ISDIR(status.st_mode):
         raise OutputError(f"cannot write {path}: it is a directory")
+    if not stat.S_ISREG(status.st_mode):
+        raise OutputError(f"cannot write {path}: it is {_kind(status.st_mode)}, not a regular "
+                          "file (an output replaces its file whole)")  # fmt: skip
+
+
+def prepare_parent(path: Path) -> None:
+    """Create ``path``'s folder if needed; an OutputError if it cannot be a file's place
+    (:func:`refuse_special_output`)."""
+    refuse_special_output(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except FileExistsError as e:
