@@ -133,6 +133,10 @@ def inputs(tmp_path_factory) -> Path:
         stream = _HeaderOnly()
         np.lib.format.write_array_header_1_0(stream, huge)
         archive.writestr("feedforward.npy", stream.data + b"\0" * 64)
+    shutil.copytree(folder / "hdir", folder / "bomb_hdir")  # a trial of 64 MB decompressed
+    for trial in (folder / "bomb_hdir").glob("*.zip"):
+        with zipfile.ZipFile(trial, "a", zipfile.ZIP_DEFLATED) as archive:
+            archive.writestr("padding", bytes(2**26))
     return folder
 
 
@@ -252,6 +256,8 @@ CASES = [
      "error: reading trajectory file {D}/big.csv (10737418240 bytes) would need about", "50M"),
     ("a 10 GB reference.file", ["simulate", "{D}/ref_big.toml", "--log-out", "{D}/l.csv"],
      "error: {D}/ref_big.toml, line ", "50M"),
+    ("a history trial of 64 MB decompressed", [*CHECK, "--trajectory", "{D}/bomb_hdir",
+     "--trial", "1"], "error: reading trial 1 of {D}/bomb_hdir/trial-000001-", "50M"),
     ("an .npz declaring a 24 GB array", ["learn-status", "{D}/huge_state.npz"],
      "error: reading learner state {D}/huge_state.npz would need about 24 GB", "50M"),
     # outputs in wrong places

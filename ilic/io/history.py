@@ -32,7 +32,8 @@ from typing import Any, Literal, overload
 
 import numpy as np
 
-from ilic.errors import HistoryError, InputError, OutputError
+from ilic._validation import within_budget
+from ilic.errors import BudgetError, HistoryError, InputError, OutputError
 from ilic.io import strict_json
 from ilic.io.files import (
     check_regular_file,
@@ -334,6 +335,12 @@ class _StoredTrial:
             raise HistoryError(f"trial {self.trial} is missing: no {self.path}") from None
         except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as e:
             raise HistoryError(f"{self.path} (trial {self.trial}) is damaged: {e}") from e
+        size = sum(info.file_size for info in archive.infolist())  # as decompressed
+        try:
+            within_budget(size, f"reading trial {self.trial} of {self.path}")
+        except BudgetError:
+            archive.close()
+            raise
         return archive, header
 
     def _read(
