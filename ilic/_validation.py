@@ -4,7 +4,8 @@ the field, what was expected and what came.
 The rule at the API boundary: a number is a real number (not a bool, a string, None or a
 complex number), an array converts to finite floats, a count is an integer, a list of names
 is a list (never one string, which would be read letter by letter), and nothing is allocated
-beyond the memory budget (:func:`within_budget`).
+beyond the memory budget (:func:`within_budget`), nor read from a file that is not a regular
+file or whose size is beyond it (:func:`read_regular_file`).
 """
 
 from __future__ import annotations
@@ -12,13 +13,14 @@ from __future__ import annotations
 import math
 import os
 import re
+import stat
 from collections.abc import Mapping, Sequence
 from numbers import Integral, Real
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ilic.errors import BudgetError, InputError
+from ilic.errors import BudgetError, IlicError, InputError
 
 #: The environment variable that sets the memory budget [bytes; suffixes K, M, G allowed].
 MEMORY_BUDGET_VARIABLE = "ILIC_MEMORY_BUDGET"
@@ -255,3 +257,81 @@ def names_or_mapping(value: object, name: str) -> dict[str, float]:
         names(list(value), name)
         return {k: scalar(v, f"{name}[{k!r}]") for k, v in value.items()}
     return dict.fromkeys(names(value, name), 0.0)
+
+
+#: Memory that parsing one byte of a text file into Python objects takes, at most [bytes]
+#: (TOML and JSON documents, bags' messages).
+TEXT_PARSE_FACTOR = 8
+
+#: What a file of each kind is, for messages (``stat.S_IFMT`` of its mode).
+_KINDS = {
+    stat.S_IFDIR: "a directory",
+    stat.S_IFIFO: "a FIFO (named pipe)",
+    stat.S_IFCHR: "a character device",
+    stat.S_IFBLK: "a block device",
+    stat.S_IFSOCK: "a socket",
+}
+
+
+def file_kind(mode: int) -> str:
+    """What a file of mode ``mode`` is, for messages: "a FIFO (named pipe)", ..."""
+    return _KINDS.get(stat.S_IFMT(mode), "of another kind")
+
+
+def check_regular_file(
+    path: str | os.PathLike,
+    what: str,
+    error: type[IlicError],
+    *,
+    factor: float = TEXT_PARSE_FACTOR,
+) -> os.stat_result:
+    """Refuse ``path`` (``what``, e.g. "log file") before it is read: missing ("WHAT not
+    found: PATH"), not a regular file (a FIFO, a device, a socket, a directory: "WHAT PATH is
+    not a regular file: it is a FIFO (named pipe)"), or of a size that, times ``factor``
+    (the memory that reading one byte of it takes), is beyond the memory budget (a
+    BudgetError). ``error`` is the class of the other errors. Returns its status (symlinks
+    followed)."""
+    try:
+        status = os.stat(path)
+    except FileNotFoundError:
+        raise error(f"{what} not found: {path}") from None
+    except OSError as e:
+        raise error(f"cannot read {what} {path}: {e.strerror or e}") from None
+    if not stat.S_ISREG(status.st_mode):
+        raise error(f"{what} {path} is not a regular file: it is {file_kind(status.st_mode)}")
+    within_budget(status.st_size * factor, f"reading {what} {path} ({status.st_size} bytes)")
+    return status
+
+
+def read_regular_file(
+    path: str | os.PathLike,
+    what: str,
+    error: type[IlicError],
+    *,
+    factor: float = TEXT_PARSE_FACTOR,
+) -> bytes:
+    """The bytes of ``path`` after :func:`check_regular_file`; it is opened without blocking
+    (a FIFO put in its place after the check does not hang the read) and checked again once
+    open. An OSError while reading is ``error`` naming the file."""
+    check_regular_file(path, what, error, factor=factor)
+    try:
+        handle = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise error(f"{what} not found: {path}") from None
+    except OSError as e:
+        raise error(f"cannot read {what} {path}: {e.strerror or e}") from None
+    try:
+        status = os.fstat(handle)
+        if not stat.S_ISREG(status.st_mode):
+            raise error(f"{what} {path} is not a regular file: it is {file_kind(status.st_mode)}")
+        limit, chunks, total = memory_budget() / factor if factor else math.inf, [], 0
+        while chunk := os.read(handle, 1 << 24):  # to the end, should the file have grown
+            chunks.append(chunk)
+            total += len(chunk)
+            if total > limit:
+                within_budget(total * factor, f"reading {what} {path} ({total} bytes or more)")
+        return b"".join(chunks)
+    except OSError as e:
+        raise error(f"cannot read {what} {path}: {e.strerror or e}") from None
+    finally:
+        os.close(handle)

@@ -493,7 +493,7 @@ def _resolve(name_or_path: str | os.PathLike) -> tuple[str, Path, list[str], Pat
             raise UrdfError(f"URDF file not found: {path}")
         if not path.is_file():
             raise UrdfError(f"URDF path is not a file: {path}")
-        from ilic.io.files import check_regular_file
+        from ilic._validation import check_regular_file
 
         check_regular_file(path, "URDF file", UrdfError)  # its size against the memory budget
         return path.stem, path.resolve(), [str(path.resolve().parent)], None

@@ -4,7 +4,7 @@ Every subcommand prints a readable table by default and standard JSON with ``--j
 exits with one of :data:`EPILOG`'s codes: 0 (holds), 1 (a check fails), 2 (bad input: one
 line on stderr, no traceback), 3 (a bug: one line naming it and the file that holds its
 traceback), 130 / 143 / 129 (stopped by SIGINT / SIGTERM / SIGHUP, every finished trial
-saved).
+saved), 141 (standard output closed early).
 """
 
 from __future__ import annotations
@@ -66,13 +66,16 @@ COMMANDS = (
 EPILOG = """exit codes:
   0    ok (a check holds)
   1    a check fails (check-gains)
-  2    bad input: bad usage, a missing or damaged file, an output that is one of the
-       inputs or cannot be written, a size beyond the memory budget (one line on stderr)
+  2    bad input: bad usage, a missing or damaged file, an input that is not a regular
+       file (a FIFO, a device), an output that is one of the inputs or cannot be written
+       (standard output too), a size beyond the memory budget (one line on stderr)
   3    a bug in ilic: one line on stderr naming it, and the file holding its traceback
   130  stopped by SIGINT (Ctrl-C), 143 by SIGTERM, 129 by SIGHUP: every finished trial
        is saved, and one line on stderr says how many
+  141  standard output closed early (piped into head)
 
-The memory budget is ILIC_MEMORY_BUDGET (bytes, e.g. 4G; default 2G)."""
+The memory budget is ILIC_MEMORY_BUDGET (bytes, e.g. 4G; default 2G): it bounds what a
+command computes and what it reads (a file's size, times what parsing it takes)."""
 
 
 def build_parser() -> argparse.ArgumentParser:

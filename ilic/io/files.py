@@ -10,7 +10,8 @@ temporary file behind; the next write to the same target removes those whose pro
 longer runs (and the ``NAMEXXXXXXXX.tmp`` files of earlier ilic releases once they are an
 hour old).
 
-Every file ilic reads goes through :func:`read_regular_file`: a FIFO, a device, a socket or a
+Every file ilic reads goes through :func:`read_regular_file` (from :mod:`ilic._validation`,
+where the modules below ``ilic.io`` find it too): a FIFO, a device, a socket or a
 directory is refused before it is opened for reading (it could hang or never end), and so is
 a file whose size, times the memory its parsing takes, is beyond the memory budget.
 """
@@ -30,6 +31,9 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import BinaryIO
 
+from ilic._validation import TEXT_PARSE_FACTOR as TEXT_PARSE_FACTOR
+from ilic._validation import check_regular_file as check_regular_file
+from ilic._validation import file_kind, read_regular_file, within_budget
 from ilic.errors import IlicError, LockError, OutputError
 
 #: The suffix of ilic's temporary files.
@@ -138,7 +142,7 @@ def refuse_special_output(path: str | os.PathLike) -> None:
     if stat.S_ISDIR(status.st_mode):
         raise OutputError(f"cannot write {path}: it is a directory")
     if not stat.S_ISREG(status.st_mode):
-        raise OutputError(f"cannot write {path}: it is {_kind(status.st_mode)}, not a regular "
+        raise OutputError(f"cannot write {path}: it is {file_kind(status.st_mode)}, not a regular "
                           "file (an output replaces its file whole)")  # fmt: skip
 
 
@@ -227,9 +231,6 @@ def exclusive_lock(path: str | os.PathLike, what: str) -> Iterator[Path]:
         os.close(handle)
 
 
-#: Memory that parsing one byte of a text file into Python objects takes, at most [bytes]
-#: (TOML and JSON documents, bags' messages).
-TEXT_PARSE_FACTOR = 8
 #: Memory that holding one byte of a CSV file takes while its rows are parsed one at a time
 #: [bytes]: the bytes read and their text; the arrays the rows fill are sized apart
 #: (:attr:`CsvRows.lines`). Read as a list of rows of strings, a log takes 10 to 20 times
@@ -237,83 +238,6 @@ TEXT_PARSE_FACTOR = 8
 CSV_TEXT_FACTOR = 2
 #: Memory of one parsed CSV cell [bytes]: a float64.
 CSV_CELL_BYTES = 8
-#: What a file of each kind is, for messages (``stat.S_IFMT`` of its mode).
-_KINDS = {
-    stat.S_IFDIR: "a directory",
-    stat.S_IFIFO: "a FIFO (named pipe)",
-    stat.S_IFCHR: "a character device",
-    stat.S_IFBLK: "a block device",
-    stat.S_IFSOCK: "a socket",
-}
-
-
-def _kind(mode: int) -> str:
-    return _KINDS.get(stat.S_IFMT(mode), "of another kind")
-
-
-def check_regular_file(
-    path: str | os.PathLike,
-    what: str,
-    error: type[IlicError],
-    *,
-    factor: float = TEXT_PARSE_FACTOR,
-) -> os.stat_result:
-    """Refuse ``path`` (``what``, e.g. "log file") before it is read: missing ("WHAT not
-    found: PATH"), not a regular file (a FIFO, a device, a socket, a directory: "WHAT PATH is
-    not a regular file: it is a FIFO (named pipe)"), or of a size that, times ``factor``
-    (the memory that reading one byte of it takes), is beyond the memory budget (a
-    BudgetError). ``error`` is the class of the other errors. Returns its status (symlinks
-    followed)."""
-    from ilic._validation import within_budget
-
-    try:
-        status = os.stat(path)
-    except FileNotFoundError:
-        raise error(f"{what} not found: {path}") from None
-    except OSError as e:
-        raise error(f"cannot read {what} {path}: {e.strerror or e}") from None
-    if not stat.S_ISREG(status.st_mode):
-        raise error(f"{what} {path} is not a regular file: it is {_kind(status.st_mode)}")
-    within_budget(status.st_size * factor, f"reading {what} {path} ({status.st_size} bytes)")
-    return status
-
-
-def read_regular_file(
-    path: str | os.PathLike,
-    what: str,
-    error: type[IlicError],
-    *,
-    factor: float = TEXT_PARSE_FACTOR,
-) -> bytes:
-    """The bytes of ``path`` after :func:`check_regular_file`; it is opened without blocking
-    (a FIFO put in its place after the check does not hang the read) and checked again once
-    open. An OSError while reading is ``error`` naming the file."""
-    check_regular_file(path, what, error, factor=factor)
-    try:
-        handle = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
-    except FileNotFoundError:
-        raise error(f"{what} not found: {path}") from None
-    except OSError as e:
-        raise error(f"cannot read {what} {path}: {e.strerror or e}") from None
-    try:
-        status = os.fstat(handle)
-        if not stat.S_ISREG(status.st_mode):
-            raise error(f"{what} {path} is not a regular file: it is {_kind(status.st_mode)}")
-        from ilic._validation import memory_budget, within_budget
-
-        limit, chunks, total = memory_budget() / factor, [], 0
-        while chunk := os.read(handle, 1 << 24):  # to the end, should the file have grown
-            chunks.append(chunk)
-            total += len(chunk)
-            if total > limit:
-                within_budget(total * factor, f"reading {what} {path} ({total} bytes or more)")
-        return b"".join(chunks)
-    except OSError as e:
-        raise error(f"cannot read {what} {path}: {e.strerror or e}") from None
-    finally:
-        os.close(handle)
-
-
 _LINE = re.compile(r"[^\r\n]*(?:\r\n|\r|\n|$)")
 
 
@@ -342,8 +266,6 @@ class CsvRows:
     def within_budget(self, columns: int, what: str) -> None:
         """Refuse to parse the rows into ``columns`` floats each if that is beyond the memory
         budget, before anything is allocated."""
-        from ilic._validation import within_budget
-
         estimate = CSV_CELL_BYTES * self.lines * columns
         within_budget(estimate, f"{what} {self.path} ({self.lines} lines x {columns} columns)")
 

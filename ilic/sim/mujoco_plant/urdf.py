@@ -141,7 +141,7 @@ def _attach_mesh(
         )
     name = f"ilic_{link}_{len(assets)}"
     if found.suffix.lower() in MUJOCO_MESH_FORMATS:
-        from ilic.io.files import read_regular_file
+        from ilic._validation import read_regular_file
 
         what = f"link {link!r}'s collision mesh"
         assets[name + found.suffix.lower()] = read_regular_file(found, what, MujocoError, factor=1)
