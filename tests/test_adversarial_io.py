@@ -277,6 +277,9 @@ CASES = [
     ("learn-init --out is a socket", ["learn-init", "--trajectory", "{D}/t.csv", "--fs", FS,
      *GAINS, "--L", "0.5", "--out", "{D}/sock.csv"],
      "error: cannot write --out {D}/sock.csv: it is a socket, not a regular file", None),
+    ("run --out in /proc", ["run", "{D}/exp.toml", "--trials", "1", "--no-figures",
+     "--no-viewer", "--no-progress", "--out", "/proc/ilic/r"],
+     "error: cannot make the folder /proc/ilic/r: No such file or directory", None),
     ("check-gains --profile DIR/", [*CHECK, "--trajectory", "{D}/t.csv", "--profile",
      "{D}/new/"], "error: cannot write --profile {D}/new/: it names a folder", None),
 ]  # fmt: skip
@@ -322,7 +325,7 @@ READ_ONLY = [
     ("learn-step --out", [*STEP[:3], "--log", "{D}/log.csv", "--out", "{R}/m.csv"],
      "error: cannot write {R}/m.csv: Read-only file system"),
     ("run --out", ["run", "{D}/exp.toml", "--trials", "1", "--no-figures", "--no-viewer",
-     "--no-progress", "--out", "{R}/r"], "error: "),
+     "--no-progress", "--out", "{R}/r"], "error: cannot make the folder {R}/r: Read-only file"),
 ]  # fmt: skip
 
 

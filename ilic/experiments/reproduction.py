@@ -14,7 +14,7 @@ from ilic.experiments.experiment import Experiment
 from ilic.experiments.summary import contact_axis, experiment_summary, learning_summary
 from ilic.experiments.tt3000 import paper_gains_setup
 from ilic.io import strict_json
-from ilic.io.files import write_text_atomically
+from ilic.io.files import make_folder, write_text_atomically
 from ilic.io.history import History, Precision
 from ilic.learning import check_run, learn, new_history
 from ilic.viz.plots import paper_figures
@@ -64,7 +64,7 @@ def run_experiment(
     setup, law = experiment.setup, experiment.law
     count = experiment.trials if trials is None else trials
     check_run(setup, law, count)
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     ideal = experiment.ideal()
     history_file = out / "history"
     history = new_history(setup, law, ideal)

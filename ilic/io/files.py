@@ -158,6 +158,19 @@ def prepare_parent(path: Path) -> None:
         raise OutputError(f"cannot write {path}: {e.strerror or e}") from e
 
 
+def make_folder(path: str | os.PathLike) -> Path:
+    """Create the output folder ``path`` (and its parents) if needed; an OutputError naming
+    it if it cannot be made (a read-only filesystem, a file in its place, ``/proc``)."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except FileExistsError as e:
+        raise OutputError(f"cannot make the folder {path}: {e.filename} is not a folder") from e
+    except OSError as e:
+        raise OutputError(f"cannot make the folder {path}: {e.strerror or e}") from e
+    return path
+
+
 def write_atomically(
     path: str | os.PathLike,
     write: Callable[[BinaryIO], object],
