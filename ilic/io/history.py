@@ -21,6 +21,7 @@ reference; a trial's arrays are read when first used, one quantity at a time by
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import secrets
@@ -785,7 +786,8 @@ class History:
         if appending:  # drop what the manifest no longer names
             for old in previous:
                 if old and old not in (reference_name, latest):
-                    (folder / old).unlink(missing_ok=True)
+                    with contextlib.suppress(OSError):  # a cleanup: the history is written
+                        (folder / old).unlink(missing_ok=True)
         else:
             _remove_unnamed(folder, store.run, len(self), reference_name, latest)
         self._store = _Store(folder.resolve(), store.run, len(self), precision, reference_name,
@@ -902,4 +904,5 @@ def _remove_unnamed(folder: Path, run: str, count: int, reference: str, latest: 
                     continue
             except ValueError:
                 pass
-        entry.unlink(missing_ok=True)
+        with contextlib.suppress(OSError):  # a cleanup: the history is written
+            entry.unlink(missing_ok=True)
