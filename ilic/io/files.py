@@ -90,9 +90,9 @@ def _running(pid: int) -> bool:
 def remove_stale_temporaries(path: Path, *, folder: bool = False) -> list[Path]:
     """Remove the temporary files of writes to ``path`` (with ``folder``: to any file in the
     folder ``path``) whose writer is gone; returns them."""
-    name = ".+" if folder else re.escape(temporary_stem(path.name))
-    ours = re.compile(rf"\.{name}\.(\d+)\.[0-9a-f]+{re.escape(TEMPORARY_SUFFIX)}")
-    legacy = re.compile(rf"{name}[a-z0-9_]{{8}}\.tmp")
+    stem = ".+" if folder else re.escape(temporary_stem(path.name))
+    ours = re.compile(rf"\.{stem}\.(\d+)\.[0-9a-f]+{re.escape(TEMPORARY_SUFFIX)}")
+    legacy = re.compile(rf"{'.+' if folder else re.escape(path.name)}[a-z0-9_]{{8}}\.tmp")
     path = path / "_" if folder else path
     removed = []
     try:
