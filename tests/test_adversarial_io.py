@@ -403,6 +403,17 @@ def test_stdout_on_a_full_device(argv) -> None:
                                         "on device"]  # fmt: skip
 
 
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="no /dev/full")
+def test_stdout_and_stderr_on_a_full_device() -> None:
+    """Nothing can be said, but the exit status is still 2 (not the interpreter's 1 or 120
+    of a failed flush at exit)."""
+    with open("/dev/full", "w") as full:
+        done = subprocess.run([sys.executable, "-m", "ilic.cli", "robot-info", "tt3000"],
+                              stdout=full, stderr=full, env={**os.environ, "PYTHONPATH":
+                              str(REPO)}, timeout=60, check=False)  # fmt: skip
+    assert done.returncode == 2
+
+
 def test_stdout_closed_early_is_a_quiet_sigpipe_exit() -> None:
     """Standard output closed before ilic writes (``ilic ... | head -0``): 141, nothing on
     stderr."""

@@ -111,6 +111,15 @@ def one_line(error: BaseException) -> str:
     return "; ".join(str(error).splitlines()) or type(error).__name__
 
 
+def say(line: str) -> None:
+    """Print one line on stderr; where stderr cannot be written either (a full device), the
+    line is lost but the exit status stays the command's (nothing is left to fail at exit)."""
+    try:
+        print(line, file=sys.stderr, flush=True)
+    except OSError:
+        _silence(sys.stderr)
+
+
 def report_bug(error: BaseException) -> int:
     """Write the traceback of an unexpected error to a file; print one line naming both."""
     text = "".join(traceback.format_exception(error))
@@ -122,8 +131,8 @@ def report_bug(error: BaseException) -> int:
         where = f"traceback in {Path(name)}"
     except OSError as e:
         where = f"the traceback could not be written ({e.strerror or e})"
-    print(f"error: internal error, a bug in ilic: {type(error).__name__}: {one_line(error)} "
-          f"({where})", file=sys.stderr)  # fmt: skip
+    say(f"error: internal error, a bug in ilic: {type(error).__name__}: {one_line(error)} "
+        f"({where})")  # fmt: skip
     return EXIT_BUG
 
 
@@ -160,9 +169,10 @@ class StdoutError(OutputError):
     """Standard output cannot be written (a full device, an I/O error)."""
 
 
-def _silence_stdout(stream: object) -> None:
-    """Point ``stream``'s file descriptor at /dev/null so that what stays in its buffer
-    cannot fail again when the interpreter flushes it at exit."""
+def _silence(stream: object) -> None:
+    """Point ``stream``'s file descriptor (standard output's or error's) at /dev/null so
+    that what stays in its buffer cannot fail again when the interpreter flushes it at
+    exit."""
     try:
         handle = os.open(os.devnull, os.O_WRONLY)
         try:
@@ -179,12 +189,12 @@ def _finish_stdout(status: int, stream: object) -> int:
     try:
         stream.flush()  # type: ignore[attr-defined]
     except BrokenPipeError:
-        _silence_stdout(stream)
+        _silence(stream)
         return status if status not in (0, 1) else EXIT_BROKEN_PIPE
     except OSError as e:
-        _silence_stdout(stream)
+        _silence(stream)
         if status in (0, 1):
-            print(f"error: cannot write to standard output: {e.strerror or e}", file=sys.stderr)
+            say(f"error: cannot write to standard output: {e.strerror or e}")
             return EXIT_BAD_INPUT
     return status
 
@@ -201,7 +211,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         status = _main(argv)
     except StdoutError as e:  # --version
-        print("error: " + one_line(e), file=sys.stderr)
+        say("error: " + one_line(e))
         status = EXIT_BAD_INPUT
     except BrokenPipeError:
         status = EXIT_BROKEN_PIPE
@@ -233,7 +243,7 @@ def _main(argv: Sequence[str] | None) -> int:
         warnings.showwarning = shown
         if status in (0, 1):
             for text in pending:
-                print(text, file=sys.stderr)
+                say(text)
 
 
 def _run(parser: argparse.ArgumentParser, argv: list[str]) -> int:
@@ -256,17 +266,17 @@ def _run(parser: argparse.ArgumentParser, argv: list[str]) -> int:
             refuse_folder_names(argv[0], args)
             return args.run(args)
     except LimitError as e:  # a check fails: the predicted trial would cross a limit
-        print("limit: " + one_line(e), file=sys.stderr)
+        say("limit: " + one_line(e))
         return EXIT_FAILED
     except (BadInput, IlicError) as e:
-        print("error: " + one_line(e), file=sys.stderr)
+        say("error: " + one_line(e))
         return EXIT_BAD_INPUT
     except Interrupted as e:
         saved = f": {e.saved}" if e.saved else ""
-        print(f"stopped by {signal_name(e.signal_number)}{saved}", file=sys.stderr)
+        say(f"stopped by {signal_name(e.signal_number)}{saved}")
         return exit_status(e.signal_number)
     except KeyboardInterrupt:
-        print("stopped by SIGINT", file=sys.stderr)
+        say("stopped by SIGINT")
         return exit_status(2)
     except BrokenPipeError:  # stdout closed early (piped into head): as if killed by SIGPIPE
         return EXIT_BROKEN_PIPE
@@ -274,7 +284,7 @@ def _run(parser: argparse.ArgumentParser, argv: list[str]) -> int:
         if e.errno not in SYSTEM_ERRNOS:
             return report_bug(e)
         where = f"{e.filename}: " if e.filename else ""  # the file, or what the system says
-        print(f"error: {where}{e.strerror or e}", file=sys.stderr)
+        say(f"error: {where}{e.strerror or e}")
         return EXIT_BAD_INPUT
     except Exception as e:  # a bug: one line, the traceback in a file
         return report_bug(e)
