@@ -280,6 +280,8 @@ CASES = [
     ("run --out in /proc", ["run", "{D}/exp.toml", "--trials", "1", "--no-figures",
      "--no-viewer", "--no-progress", "--out", "/proc/ilic/r"],
      "error: cannot make the folder /proc/ilic/r: No such file or directory", None),
+    ("--log-out DIR/.", ["simulate", "{D}/exp.toml", "--log-out", "{D}/new/."],
+     "error: cannot write --log-out {D}/new/.: it names a folder", None),
     ("check-gains --profile DIR/", [*CHECK, "--trajectory", "{D}/t.csv", "--profile",
      "{D}/new/"], "error: cannot write --profile {D}/new/: it names a folder", None),
 ]  # fmt: skip

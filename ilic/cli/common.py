@@ -67,7 +67,7 @@ def check_outputs(
     directories, e.g. a history) map an option's name (``--log``) to its path; None and
     names that are not files (``tt3000``) are skipped. Raises OutputError naming both."""
     from ilic.errors import OutputError
-    from ilic.io.files import LOCK_SUFFIX
+    from ilic.io.files import LOCK_SUFFIX, names_a_folder
 
     known = [
         (option, Path(value), *_identity(Path(value)))
@@ -80,9 +80,9 @@ def check_outputs(
         if value is None:
             continue
         path = Path(value)
-        if option in files and os.fspath(value).endswith(("/", os.sep)):
-            raise OutputError(f"cannot write {option} {os.fspath(value)}: it names a folder "
-                              "(it ends in '/'); give a file's name in it")  # fmt: skip
+        if option in files and isinstance(value, str) and names_a_folder(value):
+            raise OutputError(f"cannot write {option} {value}: it names a folder, not a file; "
+                              "give the name of a file in it")  # fmt: skip
         resolved, inode = _identity(path)
         if path.name.endswith(LOCK_SUFFIX) and len(path.name) > len(LOCK_SUFFIX):
             locked = path.with_name(path.name[: -len(LOCK_SUFFIX)])
@@ -131,15 +131,16 @@ FILE_OUTPUTS = {
 
 def refuse_folder_names(command: str, args: argparse.Namespace) -> None:
     """Refuse a file output (:data:`FILE_OUTPUTS`) given as ``DIR/``: it would otherwise be
-    written as a file named ``DIR``."""
+    written as a file named ``DIR`` (likewise ``DIR/.``)."""
     from ilic.errors import OutputError
+    from ilic.io.files import names_a_folder
 
     for name in FILE_OUTPUTS.get(command, ()):
         value = getattr(args, name, None)
-        if isinstance(value, str) and value.endswith(("/", os.sep)):
+        if isinstance(value, str) and names_a_folder(value):
             option = "--" + name.replace("_", "-")
-            raise OutputError(f"cannot write {option} {value}: it names a folder (it ends in "
-                              f"'/'); give a file's name in it, e.g. {value}{name}")  # fmt: skip
+            raise OutputError(f"cannot write {option} {value}: it names a folder, not a file; "
+                              "give the name of a file in it")  # fmt: skip
 
 
 def command_parser(subparsers: Any, name: str, doc: str) -> argparse.ArgumentParser:

@@ -158,6 +158,14 @@ def prepare_parent(path: Path) -> None:
         raise OutputError(f"cannot write {path}: {e.strerror or e}") from e
 
 
+def names_a_folder(text: str) -> bool:
+    """Whether the path ``text`` can only name a folder: it ends in ``/`` (or ``/.``,
+    ``/..``), which :class:`pathlib.Path` drops (``out/`` would be written as a file
+    ``out``)."""
+    last = text.replace(os.sep, "/").rsplit("/", 1)[-1]
+    return last in ("", ".", "..")
+
+
 def make_folder(path: str | os.PathLike) -> Path:
     """Create the output folder ``path`` (and its parents) if needed; an OutputError naming
     it if it cannot be made (a read-only filesystem, a file in its place, ``/proc``)."""
@@ -183,8 +191,8 @@ def write_atomically(
     any previous file untouched and no temporary file; an OSError is an OutputError.
     ``clean`` first removes the stale temporary files of earlier writes to ``path`` (it
     lists the folder: a history that appends trials cleans once per run instead)."""
-    if isinstance(path, str) and path.endswith(("/", os.sep)):
-        raise OutputError(f"cannot write {path}: it names a folder (it ends in '/')")
+    if isinstance(path, str) and names_a_folder(path):
+        raise OutputError(f"cannot write {path}: it names a folder, not a file")
     path = Path(path)
     prepare_parent(path)
     if clean:
