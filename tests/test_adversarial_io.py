@@ -448,3 +448,50 @@ def test_json_and_toml_nesting_bound() -> None:
     with pytest.raises(ValueError, match="nested deeper than"):
         strict_json.toml_loads("a = " + "[" * (bound + 1) + "]" * (bound + 1))
     assert json.dumps(strict_json.toml_loads("a = [[1]]")) == '{"a": [[1]]}'
+
+
+def api_cases(folder: Path) -> list[tuple[str, object, type[Exception], str]]:
+    from ilic.experiments.experiment_file import read_experiment_file
+    from ilic.io.logs import read_feedforward, read_log
+    from ilic.io.text import load_trajectory
+    from ilic.learner import LearnerState
+
+    joints = ["joint1", "joint2", "joint3"]
+    return [
+        ("read_log of a FIFO", lambda: read_log(folder / "fifo.csv", joints, tuple(joints)),
+         ilic.errors.LogError, "log file .*fifo.csv is not a regular file: it is a FIFO"),
+        ("read_feedforward of /dev/zero", lambda: read_feedforward("/dev/zero", joints),
+         ilic.errors.LogError, "feedforward file /dev/zero is not a regular file"),
+        ("load_trajectory of a socket", lambda: load_trajectory(folder / "sock.csv", joints),
+         ilic.errors.TrajectoryError, "trajectory file .*sock.csv is not a regular file"),
+        ("LearnerState.load of a FIFO", lambda: LearnerState.load(folder / "fifo.npz"),
+         HistoryError, "learner state .*fifo.npz is not a regular file"),
+        ("read_experiment_file of a FIFO", lambda: read_experiment_file(folder / "fifo.toml"),
+         ilic.errors.ExperimentFileError, "experiment file .*fifo.toml is not a regular file"),
+        ("load_robot of a FIFO", lambda: ilic.load_robot(str(folder / "fifo.urdf")),
+         ilic.errors.UrdfError, "URDF path is not a file"),
+    ]  # fmt: skip
+
+
+def test_the_api_refuses_what_is_not_a_regular_file(inputs) -> None:
+    """Each reader of the API: an IlicError naming the file, at once."""
+    for case, call, error, message in api_cases(inputs):
+        with pytest.raises(error, match=message) as raised:
+            call()  # type: ignore[operator]
+        assert "\n" not in str(raised.value), case
+
+
+@pytest.mark.parametrize("end", ["\n", "\r\n", "\r"], ids=["LF", "CRLF", "CR"])
+def test_a_log_reads_the_same_whatever_its_line_ends(inputs, tmp_path, end) -> None:
+    """Rows parsed one at a time (CsvRows) read every line end the csv module reads, and a
+    quoted cell."""
+    from ilic.io.logs import read_log
+
+    joints = ["joint1", "joint2", "joint3"]
+    lines = (inputs / "log.csv").read_text().splitlines()
+    lines[0] = lines[0].replace("q_joint1", '"q_joint1"')
+    (tmp_path / "log.csv").write_bytes(end.join(lines).encode() + end.encode())
+    read = read_log(tmp_path / "log.csv", joints, tuple(joints))
+    reference = read_log(inputs / "log.csv", joints, tuple(joints))
+    assert read.samples == reference.samples == 60
+    assert np.array_equal(read.q, reference.q) and np.array_equal(read.m, reference.m)
