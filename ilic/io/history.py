@@ -21,6 +21,7 @@ reference; a trial's arrays are read when first used, one quantity at a time by
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import secrets
@@ -33,10 +34,21 @@ from typing import Any, Literal, overload
 import numpy as np
 
 from ilic import _validation as check
-from ilic.errors import HistoryError, InputError, OutputError
+from ilic._validation import within_budget
+from ilic.errors import BudgetError, HistoryError, InputError, OutputError
 from ilic.io import strict_json
-from ilic.io.files import remove_stale_temporaries, write_atomically
-from ilic.io.npz import load_npz_with_info, save_npz_atomically
+from ilic.io.files import (
+    check_regular_file,
+    read_regular_file,
+    remove_stale_temporaries,
+    write_atomically,
+)
+from ilic.io.npz import (
+    JSON_PARSE_FACTOR,
+    check_archive_budget,
+    load_npz_with_info,
+    save_npz_atomically,
+)
 from ilic.signals import NormKind, norms
 from ilic.sim.record import OPTIONAL_ARRAYS, TRIAL_ARRAYS, TrialRecord
 
@@ -325,6 +337,12 @@ class _StoredTrial:
             raise HistoryError(f"trial {self.trial} is missing: no {self.path}") from None
         except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as e:
             raise HistoryError(f"{self.path} (trial {self.trial}) is damaged: {e}") from e
+        size = sum(info.file_size for info in archive.infolist())  # as decompressed
+        try:
+            within_budget(size, f"reading trial {self.trial} of {self.path}")
+        except BudgetError:
+            archive.close()
+            raise
         return archive, header
 
     def _read(
@@ -472,10 +490,11 @@ def _reference_hash(reference: dict[str, np.ndarray]) -> str:
 def _read_manifest(folder: Path) -> dict[str, Any]:
     """A history directory's ``history.json``, checked; a HistoryError names what is wrong."""
     path = folder / MANIFEST
+    if not os.path.lexists(path):
+        raise HistoryError(f"{folder} is not an ilic history: no {MANIFEST} in it")
+    raw = read_regular_file(path, "history manifest", HistoryError, factor=JSON_PARSE_FACTOR)
     try:
-        info = strict_json.loads(path.read_bytes())
-    except FileNotFoundError:
-        raise HistoryError(f"{folder} is not an ilic history: no {MANIFEST} in it") from None
+        info = strict_json.loads(raw)
     except (OSError, ValueError) as e:  # UnicodeDecodeError and JSONDecodeError are both
         raise HistoryError(f"{path} is not a readable ilic history: {e}") from e
     expected = {"format": str, "run": str, "trials": int, "precision": str, "reference": str,
@@ -776,7 +795,8 @@ class History:
         if appending:  # drop what the manifest no longer names
             for old in previous:
                 if old and old not in (reference_name, latest):
-                    (folder / old).unlink(missing_ok=True)
+                    with contextlib.suppress(OSError):  # a cleanup: the history is written
+                        (folder / old).unlink(missing_ok=True)
         else:
             _remove_unnamed(folder, store.run, len(self), reference_name, latest)
         self._store = _Store(folder.resolve(), store.run, len(self), precision, reference_name,
@@ -803,6 +823,9 @@ class History:
         info = _read_manifest(folder)
         where = str(folder)
         reference_file = folder / info["reference"]
+        if os.path.lexists(reference_file):  # else: "no reference.npz" below
+            check_regular_file(reference_file, "history reference", HistoryError, factor=1)
+            check_archive_budget(reference_file, "history reference", HistoryError)
         try:
             with np.load(reference_file, allow_pickle=False) as archive:
                 reference = {key: archive[key] for key in archive.files}
@@ -890,4 +913,5 @@ def _remove_unnamed(folder: Path, run: str, count: int, reference: str, latest: 
                     continue
             except ValueError:
                 pass
-        entry.unlink(missing_ok=True)
+        with contextlib.suppress(OSError):  # a cleanup: the history is written
+            entry.unlink(missing_ok=True)

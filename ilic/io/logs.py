@@ -32,7 +32,7 @@ import numpy as np
 
 from ilic import _validation as check
 from ilic.errors import InputError, LogError
-from ilic.io.files import write_atomically
+from ilic.io.files import read_csv_rows, write_atomically
 from ilic.sim.record import TrialRecord
 
 #: Fewest samples a log may have (the FFT filter's minimum).
@@ -178,9 +178,10 @@ def _short(value: object) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def _header(rows: list[list[str]], path: Path) -> list[str]:
-    """A CSV file's header, refused when a column is named twice (which one is meant?)."""
-    header = [h.strip() for h in rows[0]]
+def _header(first: list[str], path: Path) -> list[str]:
+    """A CSV file's header (its first row), refused when a column is named twice (which one
+    is meant?)."""
+    header = [h.strip() for h in first]
     seen: set[str] = set()
     for column in header:
         if column in seen:
@@ -250,12 +251,12 @@ def read_log(path: str | os.PathLike, joints: list[str], axes: tuple[str, ...]) 
     """Read and check a trial log; errors name the file, the line and the problem."""
     path = _as_path(path, "path")
     joints, axes = check.names(joints, "joints"), tuple(check.names(axes, "axes"))
-    if not path.is_file():
-        raise LogError(f"log file not found: {path}")
-    rows = _read_rows(path)
-    if not rows:
+    rows = read_csv_rows(path, "log file", LogError)
+    lines = iter(rows)
+    first = next(lines, None)
+    if first is None:
         raise LogError(f"{path}: empty file")
-    header = _header(rows, path)
+    header = _header(first, path)
     expected = log_columns(joints, axes)
     missing = [c for c in expected if c not in header]
     if missing:
@@ -271,9 +272,10 @@ def read_log(path: str | os.PathLike, joints: list[str], axes: tuple[str, ...]) 
         raise LogError(f"{path}: has {', '.join(present)} but not {', '.join(absent)}")
     columns = expected + (commanded if present else [])
     index = [header.index(c) for c in columns]
-    data = np.empty((len(rows) - 1, len(columns)))
+    rows.within_budget(len(columns), "reading log")
+    data = np.empty((rows.lines - 1, len(columns)))
     count = 0
-    for number, row in enumerate(rows[1:], start=2):
+    for number, row in enumerate(lines, start=2):
         if not row or all(not cell.strip() for cell in row):
             continue
         try:
@@ -299,20 +301,6 @@ def read_log(path: str | os.PathLike, joints: list[str], axes: tuple[str, ...]) 
     return TrialLog(time, q, force, feedforward, u, str(path))
 
 
-def _read_rows(path: Path) -> list[list[str]]:
-    """A CSV file's rows (a leading UTF-8 byte-order mark, as spreadsheets write, is
-    dropped); a file that is not UTF-8 text or not CSV is a LogError."""
-    try:
-        with path.open(newline="", encoding="utf-8-sig") as stream:
-            return list(csv.reader(stream))
-    except UnicodeDecodeError as e:
-        raise LogError(
-            f"{path} is not a text (UTF-8) CSV file: byte {e.start} is {e.object[e.start]:#x}"
-        ) from None
-    except (csv.Error, OSError) as e:
-        raise LogError(f"{path} is not a readable CSV file: {e}") from None
-
-
 def write_feedforward(path: str | os.PathLike, time: np.ndarray, m: np.ndarray, joints) -> Path:
     """m_{k+1} on the controller's grid: header ``time,m_<joint>...`` [s, N m or N],
     written atomically; a non-finite value is refused."""
@@ -336,13 +324,14 @@ def read_feedforward(path: str | os.PathLike, joints: list[str]) -> tuple[np.nda
     controller loads for its next trial); other columns, such as an export's q_d, are
     ignored; errors name the file and the line."""
     path = _as_path(path, "path")
-    if not path.is_file():
-        raise LogError(f"feedforward file not found: {path}")
-    rows = _read_rows(path)
-    if not rows:
+    joints = check.names(joints, "joints")
+    rows = read_csv_rows(path, "feedforward file", LogError)
+    lines = iter(rows)
+    first = next(lines, None)
+    if first is None:
         raise LogError(f"{path}: empty file")
-    header = _header(rows, path)
-    expected = ["time", *(f"m_{j}" for j in check.names(joints, "joints"))]
+    header = _header(first, path)
+    expected = ["time", *(f"m_{j}" for j in joints)]
     missing = [c for c in expected if c not in header]
     if missing:
         raise LogError(
@@ -350,8 +339,9 @@ def read_feedforward(path: str | os.PathLike, joints: list[str]) -> tuple[np.nda
             f"{','.join(expected)}"
         )
     index = [header.index(c) for c in expected]
-    values, lines = [], []
-    for number, row in enumerate(rows[1:], start=2):
+    rows.within_budget(4 * len(expected), "reading feedforward")  # rows of Python floats
+    values, numbered = [], []
+    for number, row in enumerate(lines, start=2):
         if not row or all(not cell.strip() for cell in row):
             continue
         try:
@@ -361,13 +351,13 @@ def read_feedforward(path: str | os.PathLike, joints: list[str]) -> tuple[np.nda
         if not np.all(np.isfinite(numbers)):
             raise LogError(f"{path}, line {number}: NaN or infinite value")
         values.append(numbers)
-        lines.append(number)
+        numbered.append(number)
     if len(values) < 2:
         raise LogError(f"{path}: needs at least 2 samples, got {len(values)}")
     data = np.array(values)
     steps = np.diff(data[:, 0])
     if np.any(steps <= 0):
         k = int(np.argmax(steps <= 0)) + 1
-        raise LogError(f"{path}, line {lines[k]}: time must increase, got t = {data[k, 0]:g} s "
+        raise LogError(f"{path}, line {numbered[k]}: time must increase, got t = {data[k, 0]:g} s "
                        f"after {data[k - 1, 0]:g} s")  # fmt: skip
     return data[:, 0], data[:, 1:]
