@@ -63,16 +63,21 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from ilic.errors import HistoryError
-    from ilic.io.files import exclusive_lock, staged_write, write_atomically
+    from ilic.io.files import (
+        check_regular_file,
+        exclusive_lock,
+        read_regular_file,
+        staged_write,
+        write_atomically,
+    )
     from ilic.io.logs import feedforward_csv
     from ilic.learner import LearnerState
 
     check_outputs({"--log": args.log, "--state": args.state}, {"--out": args.out})
     out, log_path, state_path = Path(args.out), Path(args.log), Path(args.state)
-    if not state_path.is_file():
-        raise HistoryError(f"learner state not found: {state_path}")
+    check_regular_file(state_path, "learner state", HistoryError, factor=1)
     with exclusive_lock(state_path, "learner state"):
-        before = state_path.read_bytes()
+        before = read_regular_file(state_path, "learner state", HistoryError, factor=1)
         state = LearnerState.load(state_path)
         if state.robot.urdf_path is not None:
             check_outputs({"the state's robot": state.robot.urdf_path}, {"--out": args.out})
