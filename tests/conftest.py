@@ -20,3 +20,17 @@ def panda() -> ilic.RobotModel:
 @pytest.fixture(scope="session")
 def ur5() -> ilic.RobotModel:
     return ilic.load_robot("ur5")
+
+
+#: Test modules that share the report's cached runs (ilic.experiments.report and
+#: ilic.experiments.limits_study cache them per process): one worker runs them all.
+SHARED_RUNS = {"test_readme", "test_limits"}
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Under pytest-xdist (``--dist loadgroup``), keep each test module on one worker (its
+    module-scoped fixtures are computed once) and the modules of :data:`SHARED_RUNS`
+    together."""
+    for item in items:
+        module = item.path.stem
+        item.add_marker(pytest.mark.xdist_group("report" if module in SHARED_RUNS else module))

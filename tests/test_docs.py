@@ -29,7 +29,10 @@ def public_objects() -> list[tuple[str, object]]:
     return found
 
 
-@pytest.mark.parametrize(("name", "value"), public_objects(), ids=lambda v: str(v)[:60])
+PUBLIC = public_objects()
+
+
+@pytest.mark.parametrize(("name", "value"), PUBLIC, ids=[name for name, _ in PUBLIC])
 def test_every_public_name_has_a_docstring(name, value) -> None:
     if not (inspect.isclass(value) or inspect.isroutine(value) or inspect.ismodule(value)):
         pytest.skip("a constant: documented by its module's comment")
