@@ -66,7 +66,7 @@ def is_bag(path: str | os.PathLike) -> bool:
 def check_bag_files(path: Path) -> None:
     """Refuse a bag before it is opened: missing, not a regular file (a FIFO, a device), a
     folder holding one (its subfolders are not looked into), or files whose size is beyond
-    the memory budget (:func:`ilic.io.files.check_regular_file`)."""
+    the memory budget (``check_regular_file``: a regular file, within the budget)."""
     from ilic._validation import within_budget
     from ilic.io.files import TEXT_PARSE_FACTOR, check_regular_file
 
