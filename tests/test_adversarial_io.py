@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from small_inputs import FS, GAINS, write_small_inputs
 
 import ilic
 from ilic.cli.main import main
@@ -31,10 +32,7 @@ from ilic.experiments.experiment_file import bundled_experiment
 from ilic.io import files as ilic_files
 from ilic.io.files import remove_stale_temporaries, temporary_path, write_atomically
 from ilic.io.history import History
-from ilic.robot import bundled_urdf
 
-GAINS = ["--Mm", "50,40,40", "--Cm", "200,200,200", "--Km", "800,1000,1000"]
-FS = "100"
 DEEP = 100_000  # levels of nesting: far beyond Python's recursion limit
 REPO = Path(__file__).resolve().parents[1]
 
@@ -66,30 +64,8 @@ def inputs(tmp_path_factory) -> Path:
     header declares a huge array."""
     folder = tmp_path_factory.mktemp("adversarial") / "in"
     folder.mkdir()
-    time_ = np.arange(60) / float(FS)
-    q, _, _ = ilic.reference.paper_reference(244.0).evaluate(time_)
-    rows = "\n".join(
-        ",".join(repr(float(v)) for v in (t, *r)) for t, r in zip(time_, q, strict=True)
-    )
-    (folder / "t.csv").write_text("time,joint1,joint2,joint3\n" + rows + "\n")
-    shutil.copy(bundled_urdf("tt3000"), folder / "arm.urdf")
-    robot = ilic.load_robot("tt3000")
-    settings = ilic.TrialSettings(float(FS), 60)
-    trajectory = ilic.reference.SampledTrajectory(time_, q)
-    impedance = ilic.TargetImpedance([50.0, 40.0, 40.0], [200.0] * 3, [800.0, 1000.0, 1000.0])
-    gains = ilic.FeedbackGains([16000.0, 400.0, 200.0], [1600.0, 40.0, 20.0])
-    setup = ilic.Setup(robot, ilic.JointSpace(robot), impedance, gains, trajectory, settings)
-    history = ilic.learn(setup, ilic.LearningLaw(np.diag([0.5, 0.1, 0.05])), 2, progress=False)
-    history.save(folder / "h.npz")
-    history.save(folder / "hdir")
-    assert main(["learn-init", "--robot", str(folder / "arm.urdf"), "--trajectory",
-                 str(folder / "t.csv"), "--fs", FS, *GAINS, "--L", "0.5,0.1,0.05", "--cutoff",
-                 "10", "--out", str(folder / "s.npz")]) == 0  # fmt: skip
-    log = "\n".join(",".join(repr(float(v)) for v in (t, *r, 0, 0, 0, 0, 0, 0))
-                    for t, r in zip(time_, q, strict=True))  # fmt: skip
-    header = ",".join(["time", *(f"{c}_joint{j}" for c in "qFm" for j in (1, 2, 3))])
-    (folder / "log.csv").write_text(header + "\n" + log + "\n")
-    shutil.copy(bundled_experiment("tt3000"), folder / "exp.toml")
+    write_small_inputs(folder)
+    header = (folder / "log.csv").read_text().splitlines()[0]
     (folder / "empty").mkdir()
     # not regular files
     for name in ("fifo.csv", "fifo.npz", "fifo.toml", "fifo.mcap", "fifo.urdf"):

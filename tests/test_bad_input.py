@@ -485,6 +485,6 @@ def test_a_deeply_nested_history_json_is_a_history_error(tmp_path) -> None:
     before = manifest.read_bytes()
     shutil.copytree(tmp_path / "h", tmp_path / "deep")
     (tmp_path / "deep" / "history.json").write_text("[" * 100000 + "]" * 100000)
-    with pytest.raises(HistoryError, match="is not a readable ilic history: nested deeper than 100 levels"):
+    with pytest.raises(HistoryError, match="not a readable ilic history: nested deeper than 100"):
         History.load(tmp_path / "deep")
     assert manifest.read_bytes() == before

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from signal_support import default_signals
+from small_inputs import FS, GAINS, write_small_inputs
 
 import ilic
 from ilic.analysis.design import gravity_gains
@@ -37,10 +38,6 @@ from ilic.io.files import exclusive_lock, remove_stale_temporaries, write_atomic
 from ilic.io.history import History
 from ilic.io.logs import TrialLog
 from ilic.laws.measurement import Measurement
-from ilic.robot import bundled_urdf
-
-GAINS = ["--Mm", "50,40,40", "--Cm", "200,200,200", "--Km", "800,1000,1000"]
-FS = "100"
 
 
 def sha256_of(folder: Path) -> dict[str, str]:
@@ -57,34 +54,7 @@ def files(tmp_path_factory) -> Path:
     """Inputs of every kind: a trajectory CSV, a URDF, histories (directory and .npz), a
     learner state made from that URDF, and a trial log on its grid."""
     folder = tmp_path_factory.mktemp("inputs")
-    time_ = np.arange(60) / float(FS)
-    q, _, _ = ilic.reference.paper_reference(244.0).evaluate(time_)
-    rows = "\n".join(
-        ",".join(repr(float(v)) for v in (t, *row)) for t, row in zip(time_, q, strict=True)
-    )
-    (folder / "t.csv").write_text("time,joint1,joint2,joint3\n" + rows + "\n")
-    shutil.copy(bundled_urdf("tt3000"), folder / "arm.urdf")
-    robot = ilic.load_robot("tt3000")
-    settings = ilic.TrialSettings(float(FS), 60)
-    trajectory = ilic.reference.SampledTrajectory(time_, q)
-    impedance = ilic.TargetImpedance([50.0, 40.0, 40.0], [200.0] * 3, [800.0, 1000.0, 1000.0])
-    gains = ilic.FeedbackGains([16000.0, 400.0, 200.0], [1600.0, 40.0, 20.0])
-    setup = ilic.Setup(robot, ilic.JointSpace(robot), impedance, gains, trajectory, settings)
-    law = ilic.LearningLaw(np.diag([0.5, 0.1, 0.05]))
-    history = ilic.learn(setup, law, 2, progress=False)
-    history.save(folder / "h.npz")
-    history.save(folder / "hdir")
-    argv = ["learn-init", "--robot", str(folder / "arm.urdf"), "--trajectory",
-            str(folder / "t.csv"), "--fs", FS, *GAINS, "--L", "0.5,0.1,0.05", "--cutoff", "10",
-            "--out", str(folder / "s.npz")]  # fmt: skip
-    assert main(argv) == 0
-    log = "\n".join(
-        ",".join(repr(float(v)) for v in (t, *row, 0, 0, 0, 0, 0, 0))
-        for t, row in zip(time_, q, strict=True)
-    )
-    header = ",".join(["time", *(f"{c}_joint{j}" for c in "qFm" for j in (1, 2, 3))]) + "\n"
-    (folder / "log.csv").write_text(header + log + "\n")
-    shutil.copy(bundled_experiment("tt3000"), folder / "exp.toml")
+    write_small_inputs(folder)
     (folder / "o" / "history").mkdir(parents=True)
     shutil.copy(bundled_experiment("tt3000"), folder / "o" / "history" / "exp.toml")
     return folder
