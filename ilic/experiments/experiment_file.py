@@ -644,10 +644,13 @@ def _robot(spec: ExperimentSpec):
 
 
 def _settings(spec: ExperimentSpec, duration: float, samples: int | None = None):
-    from ilic.sim.setup import TrialSettings
+    from ilic.sim.setup import TrialSettings, samples_within
 
     fs = float(spec.get("trial", "sampling_rate"))
-    default = int(round(duration * fs)) + 1 if samples is None else samples
+    if samples is None:
+        samples_within(duration, fs)  # a duration no memory holds is refused, not overflowed
+        samples = int(round(duration * fs)) + 1
+    default = samples
     return TrialSettings(fs, int(spec.get("trial", "samples", default)),
                          substeps=int(spec.get("trial", "substeps", 2)))  # fmt: skip
 
