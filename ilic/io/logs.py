@@ -178,6 +178,13 @@ def _short(value: object) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
+def _check_width(row: list[str], header: list[str], path: Path, number: int) -> None:
+    """Refuse a row with values beyond the header's columns (whose columns are they?)."""
+    if any(cell.strip() for cell in row[len(header) :]):
+        raise LogError(f"{path}, line {number}: {len(row)} values, but the header names "
+                       f"{len(header)} columns")  # fmt: skip
+
+
 def _header(first: list[str], path: Path) -> list[str]:
     """A CSV file's header (its first row), refused when a column is named twice (which one
     is meant?)."""
@@ -278,6 +285,7 @@ def read_log(path: str | os.PathLike, joints: list[str], axes: tuple[str, ...]) 
     for number, row in enumerate(lines, start=2):
         if not row or all(not cell.strip() for cell in row):
             continue
+        _check_width(row, header, path, number)
         try:
             values = [float(row[i]) for i in index]
         except (ValueError, IndexError):
@@ -344,6 +352,7 @@ def read_feedforward(path: str | os.PathLike, joints: list[str]) -> tuple[np.nda
     for number, row in enumerate(lines, start=2):
         if not row or all(not cell.strip() for cell in row):
             continue
+        _check_width(row, header, path, number)
         try:
             numbers = [float(row[i]) for i in index]
         except (ValueError, IndexError):
