@@ -18,7 +18,7 @@ def add_log_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wrench-frame", metavar="FRAME", default=None,
                         help="the robot-model frame of the wrench (default: its header's "
                         "frame_id)")  # fmt: skip
-    parser.add_argument("--start", type=float, default=0.0,
+    parser.add_argument("--start", type=float, default=None,
                         help="with a bag: the trial's t = 0, in seconds after the first joint "
                         "state")  # fmt: skip
 
@@ -31,7 +31,8 @@ def read_trial_log(args: argparse.Namespace, learner):
     from ilic.io.logs import read_log
 
     bag_options = [o for o, v in (("--joint-states", args.joint_states), ("--wrench",
-                   args.wrench), ("--wrench-frame", args.wrench_frame)) if v]  # fmt: skip
+                   args.wrench), ("--wrench-frame", args.wrench_frame),
+                   ("--start", args.start is not None)) if v]  # fmt: skip
     if not is_bag(args.log):
         if bag_options:
             raise BadInput(f"{', '.join(bag_options)} need a bag or MCAP --log, got {args.log}")
@@ -40,6 +41,7 @@ def read_trial_log(args: argparse.Namespace, learner):
         raise BadInput("a bag or MCAP --log needs --joint-states TOPIC and --wrench TOPIC")
     return read_bag_log(
         args.log, learner.task, learner.time, joint_states=args.joint_states,
-        wrench=args.wrench, wrench_frame=args.wrench_frame, start=args.start,
+        wrench=args.wrench, wrench_frame=args.wrench_frame,
+        start=0.0 if args.start is None else args.start,
         feedforward=learner.feedforward,
     )  # fmt: skip
