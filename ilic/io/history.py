@@ -728,6 +728,9 @@ class History:
         ending in ``.npz``, to one file. ``precision="single"`` keeps the trials' float
         arrays of a directory to float32 and, with ``exact_last``, the last trial exactly
         too (a learning run's saves between trials skip that copy, its final save makes it)."""
+        if not isinstance(path, str | os.PathLike):
+            raise InputError(f"path: a history's path must be a path, got {type(path).__name__} "
+                             f"{path!r}")  # fmt: skip
         path = Path(path)
         if precision not in PRECISIONS:
             raise InputError(f"precision must be one of {', '.join(PRECISIONS)}, got "

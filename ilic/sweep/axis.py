@@ -78,6 +78,9 @@ class Axis:
             if bad:
                 raise SweepError(f"{where}: values must be numbers, strings or booleans, "
                                  f"got {bad[0]!r}")  # fmt: skip
+            infinite = [v for v in values if _is_number(v) and not math.isfinite(v)]
+            if infinite:
+                raise SweepError(f"{where}: values must be finite, got {infinite[0]!r}")
             if self.scale and not all(_is_number(v) for v in values):
                 raise SweepError(f"{where}: a scale's values must be numbers, got {values!r}")
             object.__setattr__(self, "values", values)

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ilic.errors import SweepError
+from ilic.errors import InputError, SweepError
 from ilic.sweep.axis import Axis
 from ilic.sweep.point import OUTCOMES, PREDICTION_TOLERANCE
 from ilic.sweep.store import SweepResults
@@ -96,6 +96,10 @@ def agreement(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """How the predictions made before each run compare with its simulated outcome: for
     eq. 17 (holds: max p < 1) and for the monotonic check (predicts no growth: ρ ≤ 1),
     the simulated outcomes of the points on each side."""
+    if isinstance(rows, str | bytes | Mapping) or not isinstance(rows, Sequence) or not all(
+        isinstance(r, Mapping) for r in rows
+    ):
+        raise InputError(f"rows must be a list of results' rows (dicts), got {rows!r:.60}")
 
     def tally(group: list[Mapping[str, Any]]) -> dict[str, int]:
         out = {"points": len(group)}

@@ -105,6 +105,8 @@ class Scene:
         """Write :meth:`html` to ``path`` atomically (temp file + rename); returns the path."""
         from ilic.io.files import write_text_atomically
 
+        if not isinstance(path, str | os.PathLike):
+            raise InputError(f"path must be a file's path, got {type(path).__name__} {path!r}")
         path = Path(path)
         if path.is_dir():
             raise InputError(f"the HTML output must be a file, {path} is a directory")

@@ -110,6 +110,8 @@ def is_loopback(host: str) -> bool:
 def port_in_use(port: int, host: str = "127.0.0.1") -> bool:
     """Whether a TCP port on ``host`` is taken (what the server's bind would find); a host
     this machine cannot listen on is an InputError."""
+    if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+        raise InputError(f"port must be an integer in 0..65535, got {port!r}")
     for address in addresses(host):
         family = socket.AF_INET6 if ":" in address else socket.AF_INET
         with socket.socket(family, socket.SOCK_STREAM) as probe:

@@ -23,6 +23,9 @@ MAX_SIDE_BY_SIDE = 6
 
 def load_history(path: str | os.PathLike) -> History:
     """Read a history for viewing (read only); a missing or damaged file is a HistoryError."""
+    if not isinstance(path, str | os.PathLike):
+        raise InputError(f"path: a history's path must be a path, got {type(path).__name__} "
+                         f"{path!r}")  # fmt: skip
     path = Path(path)
     try:
         history = History.load(path)
@@ -35,6 +38,12 @@ def load_history(path: str | os.PathLike) -> History:
     return history
 
 
+def _check_history(history: object) -> None:
+    if not isinstance(history, History):
+        raise InputError(f"history must be an ilic History (ilic.io.History.load(path)), got "
+                         f"{type(history).__name__} {history!r:.60}")  # fmt: skip
+
+
 def robot_for_history(
     history: History, robot: str | os.PathLike | RobotModel | None = None, *, label: str = ""
 ) -> RobotModel:
@@ -45,6 +54,7 @@ def robot_for_history(
     URDF path or RobotModel) must have the history's joints, or a HistoryError says which
     robot the history belongs to. ``label`` names the history in messages.
     """
+    _check_history(history)
     meta = history.metadata
     label = label or "the history"
     recorded = meta.get("robot")
@@ -103,6 +113,7 @@ def select_trials(
 ) -> list[int]:
     """Trial indices to show (negative ones count from the end); all by default in a
     sequence, the first and the last side by side."""
+    _check_history(history)
     count = len(history)
     if count == 0:
         raise HistoryError("the history has no trials to show")
