@@ -23,8 +23,10 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import math
 import os
 import secrets
+import stat
 import time
 import zipfile
 from collections.abc import Iterable, MutableSequence, Sequence
@@ -518,6 +520,97 @@ def _read_manifest(folder: Path) -> dict[str, Any]:
     return info
 
 
+def _checked_metadata(metadata: dict[str, Any], reference: dict[str, np.ndarray],
+                      where: str) -> dict[str, Any]:
+    """The metadata of a history, each field its readers use checked where present: the
+    robot's name, its URDF (a path that, where it exists, is a regular file), the joints',
+    the axes' and the units' names, the rates and counts, the impedance's, the gains' and the
+    law's gain matrices (square, of the joints' or the axes' size, finite)."""
+
+    def fail(field: str, problem: str) -> HistoryError:
+        return HistoryError(f"{where} is damaged: its metadata's {field} {problem}")
+
+    def text(field: str, optional: bool = False) -> None:
+        value = metadata[field]
+        if not (isinstance(value, str) and value) and not (optional and value is None):
+            raise fail(field, f"must be text, got {type(value).__name__} {value!r:.60}")
+
+    def name_list(field: str) -> int:
+        value = metadata[field]
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise fail(field, f"must be a list of names, got {value!r:.60}")
+        return len(value)
+
+    def matrix(field: str, value: object, size: int | None) -> None:
+        try:
+            array = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise fail(field, f"must be a square matrix of numbers, got {value!r:.60}") from None
+        if isinstance(value, bool) or array.ndim != 2 or array.shape[0] != array.shape[1]:
+            raise fail(field, f"must be a square matrix, got {value!r:.60}")
+        if size is not None and array.shape[0] != size:
+            raise fail(field, f"must be {size} x {size}, got shape {array.shape}")
+        if not np.all(np.isfinite(array)):
+            raise fail(field, "is not finite")
+
+    present = metadata.keys()
+    for field in ("robot", "task", "error_form", "environment"):
+        if field in present:
+            text(field)
+    if "urdf" in present:
+        text("urdf", optional=True)
+        if metadata["urdf"] is not None:
+            try:
+                status = os.stat(metadata["urdf"])
+            except (OSError, ValueError):
+                status = None  # not here: a history recorded elsewhere still loads
+            if status is not None and not stat.S_ISREG(status.st_mode):
+                raise fail("urdf", f"{metadata['urdf']!r} is not a regular file: it is "
+                           f"{check.file_kind(status.st_mode)}")  # fmt: skip
+    joints = name_list("joint_names") if "joint_names" in present else None
+    q_ref = reference.get("q_ref")
+    if joints is not None and q_ref is not None and q_ref.ndim == 2 and q_ref.shape[1] != joints:
+        raise fail("joint_names", f"name {joints} joints, its reference q_d has {q_ref.shape[1]}")
+    axes = name_list("axes") if "axes" in present else None
+    units = name_list("units") if "units" in present else None
+    if units is not None and axes is not None and units != axes:
+        raise fail("units", f"must name one unit per axis ({axes}), got {metadata['units']!r}")
+    if "locked_joints" in present:
+        locked = metadata["locked_joints"]
+        if not isinstance(locked, dict) or not all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+            for v in locked.values()
+        ):
+            raise fail("locked_joints", f"must map joint names to angles, got {locked!r:.60}")
+    if "sampling_rate" in present:
+        rate = metadata["sampling_rate"]
+        if (isinstance(rate, bool) or not isinstance(rate, int | float)
+                or not math.isfinite(rate) or rate <= 0):  # fmt: skip
+            raise fail("sampling_rate", f"must be a number > 0 [Hz], got {rate!r:.60}")
+    for field in ("samples", "substeps"):
+        if field in present:
+            count = metadata[field]
+            if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+                raise fail(field, f"must be an integer >= 1, got {count!r:.60}")
+    for field in ("Kp", "Kv"):
+        if field in present:
+            matrix(field, metadata[field], joints)
+    if "impedance" in present:
+        impedance = metadata["impedance"]
+        if not isinstance(impedance, dict):
+            raise fail("impedance", f"must hold Mm, Cm and Km, got {impedance!r:.60}")
+        for key in ("Mm", "Cm", "Km"):
+            if key not in impedance:
+                raise fail("impedance", f"has no {key}")
+            matrix(f"impedance {key}", impedance[key], axes)
+    law = metadata.get("law")
+    if law is not None and not isinstance(law, dict):
+        raise fail("law", f"must be an object, got {law!r:.60}")
+    if isinstance(law, dict) and law.get("gain") is not None:
+        matrix("law gain", law["gain"], axes)
+    return metadata
+
+
 def _checked_reference(arrays: dict[str, np.ndarray], where: str) -> dict[str, np.ndarray]:
     """The reference of a history: ``time`` (N,) increasing, every array finite with N rows."""
     time_ = arrays.get("time")
@@ -836,7 +929,8 @@ class History:
             raise HistoryError(f"{where} is damaged: no {reference_file.name}") from None
         except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
             raise HistoryError(f"{where} is damaged: {reference_file.name}: {e}") from e
-        history = cls(info["metadata"], _checked_reference(reference, where))
+        reference = _checked_reference(reference, where)
+        history = cls(_checked_metadata(info["metadata"], reference, where), reference)
         history.failure = info.get("failure")
         count, run, time_ = info["trials"], info["run"], history.time
         items = []
@@ -872,7 +966,8 @@ class History:
             for k, v in contents.items()
             if k.startswith("reference/")
         }
-        history = cls(info["metadata"], _checked_reference(reference, str(path)))
+        reference = _checked_reference(reference, str(path))
+        history = cls(_checked_metadata(info["metadata"], reference, str(path)), reference)
         history.failure = info.get("failure")
         if count:
             # histories written before the sensors' readings were recorded: exact sensing

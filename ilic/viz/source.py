@@ -12,6 +12,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ilic.errors import HistoryError, InputError, JointNotFoundError
+from ilic.io.files import check_regular_file
 from ilic.io.history import History
 from ilic.robot import BUNDLED_ROBOTS, RobotModel, example_robot_names, load_robot
 
@@ -93,8 +94,13 @@ def _robot_from_metadata(meta: dict[str, Any], locked: dict[str, float], label: 
         model = load_robot(name, locked_joints=locked)
         if urdf is None or not urdf.is_file() or _same_file(urdf, model.urdf_path):
             return model
-    if urdf is not None and urdf.is_file():
-        return load_robot(urdf, locked_joints=locked)
+    if urdf is not None and os.path.lexists(urdf):
+        check_regular_file(urdf, f"{label}'s URDF", HistoryError, factor=1)
+        model = load_robot(urdf, locked_joints=locked)
+        if not known and model.name != name:
+            raise HistoryError(f"{label} was recorded on robot {name!r}, its URDF {urdf} "
+                               f"describes robot {model.name!r}")  # fmt: skip
+        return model
     raise HistoryError(
         f"{label} was recorded on robot {name!r} from {urdf}, which does not exist here; "
         "give the robot (a name or a URDF path)"
