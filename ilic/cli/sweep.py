@@ -9,6 +9,7 @@ every point ran (diverging is a result), 1 when some point could not be computed
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Any
 
 from ilic.cli.common import (
@@ -58,7 +59,12 @@ def run(args: argparse.Namespace) -> int:
         raise BadInput(f"--workers must be >= 1, got {args.workers}")
     from ilic.sweep import design, read_sweep_file, run_sweep
     from ilic.sweep.maps import LABELS
-    from ilic.sweep.runner import default_results, results_metadata
+    from ilic.sweep.runner import (
+        check_outputs_places,
+        check_scheduler_address,
+        default_results,
+        results_metadata,
+    )
     from ilic.sweep.spec import BUNDLED_SWEEPS, bundled_sweep
     from ilic.sweep.store import ResultsStore, check_format
 
@@ -67,8 +73,13 @@ def run(args: argparse.Namespace) -> int:
     source = bundled_sweep(args.sweep) if args.sweep in BUNDLED_SWEEPS else args.sweep
     check_outputs({"SWEEP": source}, {"--results": results},
                   {"--histories": args.histories})  # fmt: skip
-    if args.dry_run:
+    if args.dry_run:  # what the run checks before any point runs, without writing
+        if args.scheduler is not None:
+            check_scheduler_address(args.scheduler)
+        histories = args.histories if args.histories is not None else sweep.histories
+        check_outputs_places(Path(results), None if histories is None else Path(histories))
         sweep.check_budget()
+        sweep.check_values_build()
         store = ResultsStore.open(results, results_metadata(sweep))
         points = design(sweep)
         todo = [p for p in points if p.key not in store.keys]

@@ -158,6 +158,30 @@ def prepare_parent(path: Path) -> None:
         raise OutputError(f"cannot write {path}: {e.strerror or e}") from e
 
 
+def check_writable_place(path: str | os.PathLike, *, folder: bool = False) -> None:
+    """Refuse, before anything is computed, a file (or, with ``folder``, a folder) that could
+    not be written at ``path``: a file output that is not a regular file
+    (:func:`refuse_special_output`), a file where a folder of its path should be, or a
+    nearest existing folder in which nothing can be made (a read-only filesystem, ``/proc``,
+    no permission). That folder is probed with a temporary file removed at once; nothing
+    else is made (the missing folders are made when the output is written). An
+    OutputError names the path."""
+    path = Path(path)
+    if not folder:
+        refuse_special_output(path)
+    place = path if folder else path.parent
+    while not os.path.lexists(place) and place != place.parent:
+        place = place.parent
+    if not place.is_dir():
+        raise OutputError(f"cannot write {path}: {place} is not a directory")
+    probe = temporary_path(place / "probe")
+    try:
+        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+    except OSError as e:
+        raise OutputError(f"cannot write {path}: {e.strerror or e} (in {place})") from None
+    _unlink_quietly(probe)
+
+
 def names_a_folder(text: str) -> bool:
     """Whether the path ``text`` can only name a folder: it ends in ``/`` (or ``/.``,
     ``/..``), which :class:`pathlib.Path` drops (``out/`` would be written as a file

@@ -114,8 +114,9 @@ def run_sweep(
     done = store.keys
     todo = [p for p in points if p.key not in done]
     folder = Path(histories) if histories is not None else sweep.histories
-    if folder is not None and folder.exists() and not folder.is_dir():
-        raise SweepError(f"cannot keep the points' histories in {folder}: it is a file")
+    if scheduler is not None:
+        check_scheduler_address(scheduler)
+    check_outputs_places(path, folder)
     outcomes = dict.fromkeys(OUTCOMES, 0)
     report = SweepReport(sweep.name, path, len(points), len(points) - len(todo), 0, outcomes,
                          store.results.counts(), 0.0, 0, scheduler, folder)  # fmt: skip
@@ -124,6 +125,7 @@ def run_sweep(
         report.seconds = time.monotonic() - began
         return report
     sweep.check_budget()
+    sweep.check_values_build()
     fingerprint = store.metadata["fingerprint"]
     tasks = [point_task(sweep, point, fingerprint, folder) for point in todo]
     if client is not None and (scheduler is not None or workers is not None):
@@ -145,6 +147,48 @@ def run_sweep(
     report.totals = store.results.counts()
     report.seconds = time.monotonic() - began
     return report
+
+
+#: The schemes of a Dask scheduler's address (``tcp://HOST:PORT``; no scheme is tcp).
+SCHEMES = ("tcp", "tls", "ws", "wss", "ucx", "inproc")
+
+
+def check_scheduler_address(address: object) -> str:
+    """A Dask scheduler's address, its syntax checked (``[SCHEME://]HOST:PORT``, PORT in
+    1..65535; ``inproc://NAME``) before any point runs; SweepError says what is wrong."""
+    if not isinstance(address, str):
+        raise SweepError(f"scheduler must be an address tcp://HOST:PORT, got "
+                         f"{type(address).__name__} {address!r}")  # fmt: skip
+    scheme, sep, rest = address.partition("://")
+    if not sep:
+        scheme, rest = "tcp", address
+    if scheme not in SCHEMES:
+        raise SweepError(f"scheduler {address!r}: unknown scheme {scheme!r}; schemes: "
+                         f"{', '.join(SCHEMES)}")  # fmt: skip
+    if scheme == "inproc":
+        if not rest:
+            raise SweepError(f"scheduler {address!r} names no in-process scheduler")
+        return address
+    host, colon, port = rest.rpartition(":")
+    host = host.strip("[]")  # an IPv6 host: [::1]:8786
+    bad = not colon or not host or any(c.isspace() or c in "/?#@" for c in host)
+    if bad or not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise SweepError(f"scheduler must be an address [SCHEME://]HOST:PORT (tcp://HOST:8786), "
+                         f"got {address!r}")  # fmt: skip
+    return address
+
+
+def check_outputs_places(results: Path, histories: Path | None) -> None:
+    """Refuse, before any point runs, a results file or a histories folder that could not be
+    written (:func:`ilic.io.files.check_writable_place`): a folder in the results file's
+    place, a file in the histories folder's, a place where nothing can be made."""
+    from ilic.io.files import check_writable_place
+
+    check_writable_place(results)
+    if histories is not None:
+        if histories.exists() and not histories.is_dir():
+            raise SweepError(f"cannot keep the points' histories in {histories}: it is a file")
+        check_writable_place(histories, folder=True)
 
 
 def point_task(

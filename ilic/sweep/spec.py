@@ -208,6 +208,32 @@ class Sweep:
         except BudgetError as e:
             raise SweepError(f"{self.source}: {e}") from None
 
+    def check_values_build(self) -> None:
+        """Refuse, before any point runs, an axis value that the experiment file accepts but
+        that no experiment builds with (``trials = -1``, a control delay longer than the
+        trial): the experiment of one point per distinct value of each axis (the other axes
+        at their first values; a range's two ends) is built, without running a trial.
+        SweepError names the axis and the value."""
+        from ilic.errors import IlicError
+        from ilic.experiments.experiment_file import build_experiment
+
+        first = {a.name: a.values[0] if a.values is not None else a.low for a in self.axes}
+        built: set[str] = set()
+        for axis in self.axes:
+            values = axis.values if axis.values is not None else (axis.low, axis.high)
+            for value in values:
+                point = {**first, axis.name: value}
+                spec = self.experiment_at(point)
+                key = json.dumps(spec.data, sort_keys=True, default=repr)
+                if key in built:
+                    continue
+                try:
+                    build_experiment(spec)
+                except IlicError as e:
+                    raise SweepError(f"{self.source}: axis {axis.name!r} = {value!r}: no "
+                                     f"experiment builds with it: {e}") from None  # fmt: skip
+                built.add(key)
+
     # -- the experiment at a point -----------------------------------------------------
 
     def values_for(self, point: Mapping[str, Any]) -> dict[str, Any]:
