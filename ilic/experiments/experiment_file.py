@@ -21,7 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from ilic.errors import ExperimentFileError, IlicError
+from ilic import _validation as check
+from ilic.errors import BudgetError, ExperimentFileError, IlicError
 
 #: The [law] kinds (:data:`ilic.laws.specs.LAW_KINDS`, written out so that reading a file
 #: imports no law; tests/test_experiment_files.py checks they agree).
@@ -467,7 +468,23 @@ def _check(data: dict[str, Any], source: str, lines: KeyLines) -> None:
     if ("name" in robot) == ("urdf" in robot):
         raise fail("robot", "give exactly one of robot.name and robot.urdf in [robot]")
     _check_name(data["name"], fail)
+    _check_trials(data.get("trials", 1), fail)
     _check_kinds(data, fail)
+
+
+#: The memory of the smallest trial's record [bytes] (:func:`ilic.learning.record_bytes` of
+#: 2 samples, one joint, one axis): a count of trials beyond the memory budget at this size
+#: is one no command could run, whatever the trial.
+SMALLEST_RECORD = 2 * (8 * (7 + 7) + 1 + 1)
+
+
+def _check_trials(trials: int, fail) -> None:
+    if trials < 1:
+        raise fail("trials", f"trials must be an integer >= 1, got {trials}")
+    try:
+        check.within_budget(trials * SMALLEST_RECORD, f"{trials} trials")
+    except BudgetError as e:
+        raise fail("trials", f"trials: {e}") from None
 
 
 def _check_name(name: str, fail) -> None:
@@ -514,12 +531,36 @@ def _check_kinds(data: dict[str, Any], fail) -> None:
                                f"nothing: drop it")  # fmt: skip
 
 
+#: The largest magnitude of a number in an experiment file: beyond it the trial's sums and
+#: products of physical quantities (a stiffness times a distance, a rate squared) overflow.
+MAX_MAGNITUDE = 1e15
+
+
 def _check_value(key: str, rule: Key, value: Any, fail) -> None:
     if not rule.valid(value):
         raise fail(key, f"{key} must be {rule.expected}, got {_shown(value)}")
     bad = _non_finite(value)
     if bad is not None:
         raise fail(key, f"{key} must be finite, got {bad}")
+    huge = _huge(value)
+    if huge is not None:
+        raise fail(key, f"{key}: {huge:g} is beyond ±{MAX_MAGNITUDE:g}, where the trial's "
+                        "arithmetic overflows")  # fmt: skip
+
+
+def _huge(value: Any) -> float | None:
+    """The first float of a value (a number, or lists or tables of them) whose magnitude
+    is beyond :data:`MAX_MAGNITUDE`, or None (integers are counts, checked on their own)."""
+    if isinstance(value, float):
+        return value if abs(value) > MAX_MAGNITUDE else None
+    if isinstance(value, dict):
+        value = list(value.values())
+    if isinstance(value, list):
+        for item in value:
+            huge = _huge(item)
+            if huge is not None:
+                return huge
+    return None
 
 
 def _non_finite(value: Any) -> float | None:
@@ -574,6 +615,7 @@ def build_experiment(spec: ExperimentSpec):
         spec.data["name"], experiment.setup, experiment.law, notes,
         trials=int(spec.data.get("trials", 25)), spec=spec.data,
     ))  # fmt: skip
+    _check_integrable(spec, experiment.setup)
     if "plant" in spec.data:
         sensing = experiment.setup.sensing
         experiment = _build("plant", spec, _plant, experiment)
@@ -598,6 +640,46 @@ def build_experiment(spec: ExperimentSpec):
         experiment = replace(experiment, measurement=measurement, identification=identification,
                              safeguard=safeguard)  # fmt: skip
     return experiment
+
+
+#: The fastest mode of the target impedance, alone or against the surface, that the ideal
+#: response (eqs. 21–22) can be integrated over: this many radians per second per hertz of
+#: the sampling rate (the integrator's budget:
+#: :data:`ilic.sim.ideal_response.EVALUATIONS_PER_SAMPLE`).
+FASTEST_MODE_PER_HZ = 1000.0
+
+
+def _check_integrable(spec: ExperimentSpec, setup) -> None:
+    """Refuse a target impedance, or a surface against it, so stiff (or, the target, so
+    damped) that its fastest mode is beyond :data:`FASTEST_MODE_PER_HZ` × the sampling rate:
+    the ideal response could not be integrated over the trial, and no controller at this
+    rate tracks it. The message names the key."""
+    from ilic.environments.compliant_surface import CompliantSurface
+
+    impedance, rate = setup.impedance, setup.settings.sampling_rate
+    reach = FASTEST_MODE_PER_HZ * rate
+    with np.errstate(all="ignore"):
+        inverse = np.linalg.inv(impedance.inertia)
+        spring = float(np.sqrt(np.abs(np.linalg.eigvals(inverse @ impedance.stiffness)).max()))
+        damper = float(np.abs(np.linalg.eigvals(inverse @ impedance.damping)).max())
+        lightest = float(np.abs(np.linalg.eigvals(inverse)).max())
+    table = spec.data.get("target", {})
+    for mode, name, key in ((spring, "stiffness", "stiffness"), (damper, "damping", "damping")):
+        if not (np.isfinite(mode) and mode <= reach):
+            given = f"target.{key}" if key in table else "target"
+            raise spec.error(given, f"the target's {name} makes a mode of {mode:.3g} rad/s, "
+                             f"beyond {reach:.3g} rad/s ({FASTEST_MODE_PER_HZ:g} x the "
+                             f"{rate:g} Hz sampling rate): its ideal response cannot be "
+                             "integrated")  # fmt: skip
+    environment = setup.environment
+    if isinstance(environment, CompliantSurface):
+        with np.errstate(all="ignore"):
+            mode = float(np.sqrt(abs(environment.stiffness) * lightest))
+        if not (np.isfinite(mode) and mode <= reach):
+            raise spec.error("environment.stiffness", f"the surface's stiffness against the "
+                             f"target inertia makes a mode of {mode:.3g} rad/s, beyond "
+                             f"{reach:.3g} rad/s ({FASTEST_MODE_PER_HZ:g} x the {rate:g} Hz "
+                             "sampling rate): its ideal response cannot be integrated")  # fmt: skip
 
 
 def _build(table: str, spec: ExperimentSpec, build: Callable, *args: Any) -> Any:
