@@ -72,13 +72,31 @@ def _refuse_non_numeric(value: object, name: str) -> None:
         raise InputError(f"{name} must be real, got a complex value")
 
 
+def _holds_bool(value: object) -> bool:
+    """Whether a (nested) list or tuple holds a boolean, which numpy would take as 0 or 1."""
+    if isinstance(value, bool | np.bool_):
+        return True
+    if isinstance(value, list | tuple):
+        return any(_holds_bool(v) for v in value)
+    return False
+
+
+def shown_array(value: object) -> str:
+    """A value for a message, at most 60 characters."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def finite_array(value: ArrayLike, name: str) -> np.ndarray:
     """``value`` as a float array, rejecting what cannot convert or is not finite."""
     _refuse_non_numeric(value, name)
     try:
-        array = np.asarray(value, dtype=float)
+        given = np.asarray(value)
+        array = np.asarray(given, dtype=float)
     except (TypeError, ValueError, OverflowError) as e:
         raise InputError(f"{name} must be numeric, got {value!r}") from e
+    if given.dtype == np.bool_ or _holds_bool(value):
+        raise InputError(f"{name} must be numeric, got booleans: {shown_array(value)}")
     if not np.all(np.isfinite(array)):
         bad = np.argwhere(~np.isfinite(array))[0]
         where = f"[{', '.join(str(i) for i in bad)}]" if array.ndim else ""
@@ -241,14 +259,31 @@ def instance(value: object, types: type | tuple[type, ...], name: str, expected:
         raise InputError(f"{name} must be {expected}, got {type(value).__name__} {value!r}")
 
 
-def names(value: object, name: str) -> list[str]:
-    """A list of names: a list or tuple of strings (one string is refused, not split)."""
+def names(value: object, name: str, *, distinct: bool = False) -> list[str]:
+    """A list of names: a list or tuple of strings (one string is refused, not split);
+    ``distinct``: at least one, none empty, none twice."""
     if isinstance(value, str | bytes) or not isinstance(value, Sequence):
         raise InputError(f"{name} must be a list of names, got {value!r}")
     for item in value:
         if not isinstance(item, str):
             raise InputError(f"{name} must be a list of names, got {item!r} in it")
+    if distinct:
+        if not value:
+            raise InputError(f"{name} must name at least one, got an empty list")
+        empty = [item for item in value if not item.strip()]
+        repeated = sorted({item for item in value if list(value).count(item) > 1})
+        if empty or repeated:
+            what = f"an empty name {empty[0]!r}" if empty else f"{repeated[0]!r} twice"
+            raise InputError(f"{name} must be distinct, non-empty names, got {what}")
     return list(value)
+
+
+def boolean(value: object, name: str) -> bool:
+    """True or False (a Python or numpy boolean, not a string or a number)."""
+    if not isinstance(value, bool | np.bool_):
+        raise InputError(f"{name} must be True or False, got {type(value).__name__} "
+                         f"{shown_array(value)}")  # fmt: skip
+    return bool(value)
 
 
 def names_or_mapping(value: object, name: str) -> dict[str, float]:

@@ -197,6 +197,7 @@ def learn(
     """
     trials = _check_trials(trials)
     check_run(setup, law, trials)
+    check.boolean(progress, "progress")
     if on_trial is not None and not callable(on_trial):
         raise InputError(f"on_trial must be a function of the history, got {on_trial!r}")
     if measurement is not None:
@@ -356,6 +357,7 @@ def learn_many(
     if len(laws) != len(setups):
         raise InputError(f"need one law per setup: {len(setups)} setups, {len(laws)} laws")
     trials = _check_trials(trials)
+    check.boolean(progress, "progress")
     if not setups:
         raise InputError("setups must not be empty")
     for b, (setup, law) in enumerate(zip(setups, laws, strict=True)):

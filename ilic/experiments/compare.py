@@ -32,6 +32,7 @@ docs/figures/compare_panda.png (the Panda table on its ``realistic`` plant);
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -533,7 +534,16 @@ def tt3000_comparison(trials: int = TRIALS, scenario: str = "realistic") -> Comp
 
 def readme_table(figure: str | Path, *, trials: int = TRIALS, scenario: str = "realistic") -> str:
     """The TT3000 comparison's table as markdown (:func:`tt3000_comparison`), its figure
-    written to ``figure`` (PNG)."""
+    written to ``figure`` (PNG); the arguments are checked before the comparison runs."""
+    if not isinstance(figure, str | os.PathLike) or Path(figure).suffix.lower() != ".png":
+        raise InputError(f"figure must be the path of a .png file, got {figure!r}")
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+        raise InputError(f"trials must be an integer >= 1, got {trials!r}")
+    if not isinstance(scenario, str):
+        raise InputError(f"scenario must be a plant scenario's name, got {scenario!r}")
+    from ilic.io.files import check_writable_place
+
+    check_writable_place(figure)
     comparison = tt3000_comparison(trials, scenario)
     comparison.plot(figure)
     return comparison.markdown()

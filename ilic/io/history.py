@@ -398,7 +398,7 @@ class _StoredTrial:
             }
         try:
             return TrialRecord(time=self.time, **values)
-        except TypeError as e:  # a quantity the record needs is not in the file
+        except (TypeError, InputError) as e:  # a quantity missing, or of another shape
             raise HistoryError(f"{self.path} (trial {self.trial}) is damaged: {e}") from e
 
 
@@ -606,8 +606,13 @@ def _checked_metadata(metadata: dict[str, Any], reference: dict[str, np.ndarray]
     law = metadata.get("law")
     if law is not None and not isinstance(law, dict):
         raise fail("law", f"must be an object, got {law!r:.60}")
-    if isinstance(law, dict) and law.get("gain") is not None:
-        matrix("law gain", law["gain"], axes)
+    if isinstance(law, dict) and isinstance(law.get("gain"), list):  # else: a gain function
+        try:
+            gain = np.asarray(law["gain"], dtype=float)
+        except (TypeError, ValueError):
+            gain = None
+        if gain is None or gain.ndim not in (1, 2) or not np.all(np.isfinite(gain)):
+            raise fail("law gain", f"must be a finite (n, m) matrix, got {law['gain']!r:.60}")
     return metadata
 
 
@@ -678,6 +683,8 @@ class Checkpoints:
             if not isinstance(p, str | os.PathLike):
                 raise InputError(f"paths must be a list of history paths, got "
                                  f"{type(p).__name__} {p!r} in it")  # fmt: skip
+        if not paths:
+            raise InputError("paths must name at least one history, got an empty list")
         self.paths = [Path(p) for p in paths]
         if share is None:
             share = 0.1 if any(_is_single_file(p) for p in self.paths) else 1.0
@@ -991,7 +998,7 @@ class History:
                 values = {name: stack[k] for name, stack in stacks.items()}
                 try:
                     history.append(TrialRecord(time=history.time, **values))
-                except TypeError as e:
+                except (TypeError, InputError) as e:
                     raise HistoryError(f"{path} is damaged: {e}") from e
         history._trials.unchanged = 0
         return history

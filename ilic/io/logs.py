@@ -257,7 +257,8 @@ def write_log(
 def read_log(path: str | os.PathLike, joints: list[str], axes: tuple[str, ...]) -> TrialLog:
     """Read and check a trial log; errors name the file, the line and the problem."""
     path = _as_path(path, "path")
-    joints, axes = check.names(joints, "joints"), tuple(check.names(axes, "axes"))
+    joints = check.names(joints, "joints", distinct=True)
+    axes = tuple(check.names(axes, "axes", distinct=True))
     rows = read_csv_rows(path, "log file", LogError)
     lines = iter(rows)
     first = next(lines, None)

@@ -46,7 +46,10 @@ class LearningLaw:
     def __post_init__(self) -> None:
         object.__setattr__(self, "delay_samples", check_delay(self.delay_samples))
         if not callable(self.gain):  # a constant L: numeric and finite now, not at trial 0
-            check.finite_array(self.gain, "learning gain L")
+            gain = check.finite_array(self.gain, "learning gain L")
+            if gain.ndim > 2:
+                raise InputError(f"learning gain L must be a diagonal (m,) or an (n, m) "
+                                 f"matrix, got shape {gain.shape}")  # fmt: skip
         if self.q_filter is not None and not isinstance(self.q_filter, QFilter):
             raise InputError(f"q_filter must be an ilic.QFilter, got {self.q_filter!r}")
 

@@ -14,6 +14,9 @@ TRIAL_ARRAYS = (
     "q", "v", "a", "x", "xd", "xdd", "force", "u", "m", "w", "w_measured", "contact",
     "q_measured", "force_measured", "applied", "saturated",
 )  # fmt: skip
+#: The arrays of a record over the joints (N, n) and over the task's axes (N, m).
+_JOINT_ARRAYS = ("q", "v", "a", "u", "m", "q_measured", "applied", "saturated")
+_TASK_ARRAYS = ("x", "xd", "xdd", "force", "w", "w_measured", "force_measured")
 #: Arrays a record made before the plant existed lacks (filled in by TrialRecord).
 OPTIONAL_ARRAYS = ("applied", "saturated")
 
@@ -85,6 +88,25 @@ class TrialRecord:
             object.__setattr__(self, "applied", self.u)
         if self.saturated is None:
             object.__setattr__(self, "saturated", np.zeros(np.shape(self.u), dtype=bool))
+        self._check_shapes()
+
+    def _check_shapes(self) -> None:
+        """time (N,); the joint arrays (N, n) and the task arrays (N, m), each group of one
+        width; contact (N,). Checked on every construction (``dataclasses.replace`` too)."""
+        if self.time.ndim != 1:
+            raise InputError(f"TrialRecord.time must be 1-D (N,), got shape {self.time.shape}")
+        samples = self.time.shape[0]
+        for group in (_JOINT_ARRAYS, _TASK_ARRAYS):
+            width = np.shape(getattr(self, group[0]))[1:]
+            for name in group:
+                shape = np.shape(getattr(self, name))
+                if len(shape) != 2 or shape[0] != samples or shape[1:] != width:
+                    wanted = f"({samples}, {width[0]})" if len(width) == 1 else f"({samples}, k)"
+                    raise InputError(f"TrialRecord.{name} must have shape {wanted} like "
+                                     f"{group[0]}, got {shape}")  # fmt: skip
+        if np.shape(self.contact) != (samples,):
+            raise InputError(f"TrialRecord.contact must have shape ({samples},), got "
+                             f"{np.shape(self.contact)}")  # fmt: skip
 
     @property
     def samples(self) -> int:

@@ -23,7 +23,7 @@ import warnings
 import webbrowser
 from typing import Any
 
-from ilic.errors import IlicError, ViewerError
+from ilic.errors import IlicError, InputError, ViewerError
 from ilic.io.history import History
 from ilic.robot import RobotModel
 from ilic.viz.builder import Builder, Ghost, animate, companion_trials
@@ -56,6 +56,23 @@ class LiveView:
         robot: str | os.PathLike | RobotModel | None = None,
         contact_frame: str | None = None,
     ) -> None:
+        if port is not None and (isinstance(port, bool) or not isinstance(port, int)
+                                 or not 0 <= port <= 65535):  # fmt: skip
+            raise InputError(f"port must be an integer in 0..65535 or None (the first free "
+                             f"port from 7000), got {port!r}")  # fmt: skip
+        if not isinstance(host, str) or not host:
+            raise InputError(f"host must be a host name or address, got {host!r}")
+        if not isinstance(open_browser, bool):
+            raise InputError(f"open_browser must be True or False, got {open_browser!r}")
+        if ghost not in ("auto", "ideal", "reference", "none"):
+            raise InputError(f"ghost must be 'auto', 'ideal', 'reference' or 'none', got {ghost!r}")
+        if isinstance(fps, bool) or not (isinstance(fps, int | float) and 0 < fps < float("inf")):
+            raise InputError(f"fps must be a positive number [Hz], got {fps!r}")
+        if robot is not None and not isinstance(robot, str | os.PathLike | RobotModel):
+            raise InputError(f"robot must be a robot's name, a URDF path or a RobotModel, got "
+                             f"{type(robot).__name__} {robot!r}")  # fmt: skip
+        if contact_frame is not None and not isinstance(contact_frame, str):
+            raise InputError(f"contact_frame must be a frame's name, got {contact_frame!r}")
         self.port, self.host, self.open_browser = port, host, open_browser
         self.options = {"ghost": ghost, "fps": fps, "contact_frame": contact_frame}
         self.robot = robot
