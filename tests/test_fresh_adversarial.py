@@ -63,10 +63,21 @@ sampling_rate = 100.0
 #: (case, (old text, new text) in SMALL, the start of the message after "FILE, line N: ").
 FILE_CASES = [
     ("a waypoint at 1e308 s", ("[0.5, 0.01, 2.1, 1.8]", "[1e308, 0.01, 2.1, 1.8]"),
-     "trial: a trial of 1e+308 s at 100 Hz has more samples than any memory holds"),
+     "reference.waypoints: 1e+308 is beyond ±1e+15, where the trial's arithmetic overflows"),
     ("a duration of 1e308 s",
      ("[0.5, 0.01, 2.1, 1.8]]", "[0.5, 0.01, 2.1, 1.8]]\nduration = 1e308"),
-     "trial: a trial of 1e+308 s at 100 Hz has more samples than any memory holds"),
+     "reference.duration: 1e+308 is beyond ±1e+15"),
+    ("a duration of 1e14 s",
+     ("[0.5, 0.01, 2.1, 1.8]]", "[0.5, 0.01, 2.1, 1.8]]\nduration = 1e14"),
+     "a trial of 10000000000000001 samples x 3 joints would need about"),
+    ("1e17 trials", ("trials = 2", "trials = 100000000000000000"),
+     "trials: 100000000000000000 trials would need about"),
+    ("-1 trials", ("trials = 2", "trials = -1"), "trials must be an integer >= 1, got -1"),
+    ("a target stiffness of 1e308", ("stiffness = [800.0,", "stiffness = [1e308,"),
+     "target.stiffness: 1e+308 is beyond ±1e+15"),
+    ("a target stiffness of 1e14", ("stiffness = [800.0,", "stiffness = [1e14,"),
+     "target.stiffness: the target's stiffness makes a mode of 1.41e+06 rad/s, beyond 1e+05 "
+     "rad/s (1000 x the 100 Hz sampling rate)"),
 ]  # fmt: skip
 
 
@@ -195,3 +206,244 @@ def test_the_api_refuses_wrong_types_naming_the_argument(tmp_path, monkeypatch) 
             make()
         assert isinstance(raised.value, IlicError)
     assert not any(tmp_path.iterdir())
+
+
+# -- a history's metadata -----------------------------------------------------------------
+@pytest.fixture(scope="module")
+def history_dir(tmp_path_factory) -> Path:
+    """A history directory of one trial written by ilic.learn (51 samples at 100 Hz)."""
+    folder = tmp_path_factory.mktemp("history")
+    robot = ilic.load_robot("tt3000")
+    time = np.arange(51) / float(FS)
+    q, _, _ = ilic.reference.paper_reference(244.0).evaluate(time)
+    setup = ilic.Setup(
+        robot,
+        ilic.JointSpace(robot),
+        ilic.TargetImpedance([50.0, 40.0, 40.0], [200.0] * 3, [800.0, 1e3, 1e3]),
+        ilic.FeedbackGains([16000.0, 400.0, 200.0], [1600.0, 40.0, 20.0]),
+        ilic.reference.SampledTrajectory(time, q),
+        ilic.TrialSettings(100.0, 51),
+    )
+    ilic.learn(setup, ilic.LearningLaw(np.diag([0.5, 0.1, 0.05])), 1, path=folder / "h",
+               progress=False)  # fmt: skip
+    return folder / "h"
+
+
+#: (command, metadata field, its value, the message after "HISTORY is damaged: ").
+METADATA_CASES = [
+    ("export", "sampling_rate", "x", "its metadata's sampling_rate must be a number > 0 [Hz], "
+     "got 'x'"),
+    ("export", "sampling_rate", 0, "its metadata's sampling_rate must be a number > 0"),
+    ("export", "sampling_rate", -100.0, "its metadata's sampling_rate must be a number > 0"),
+    ("export", "samples", -1, "its metadata's samples must be an integer >= 1, got -1"),
+    ("export", "samples", "60", "its metadata's samples must be an integer >= 1, got '60'"),
+    ("export", "joint_names", 5, "its metadata's joint_names must be a list of names, got 5"),
+    ("export", "joint_names", ["a"], "its metadata's joint_names name 1 joints, its reference "
+     "q_d has 3"),
+    ("export", "Kp", "x", "its metadata's Kp must be a square matrix of numbers, got 'x'"),
+    ("export", "Kp", [[1.0]], "its metadata's Kp must be 3 x 3, got shape (1, 1)"),
+    ("export", "impedance", {"Mm": [[1.0]]},
+     "its metadata's impedance Mm must be 3 x 3, got shape (1, 1)"),
+    ("export", "impedance", {"Mm": np.eye(3).tolist()}, "its metadata's impedance has no Cm"),
+    ("export", "urdf", "/dev/zero", "its metadata's urdf '/dev/zero' is not a regular file: it "
+     "is a character device"),
+    ("view", "sampling_rate", "x", "its metadata's sampling_rate must be a number > 0"),
+    ("view", "urdf", 5, "its metadata's urdf must be text, got int 5"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("command", "field", "value", "message"), METADATA_CASES,
+                         ids=[f"{c[0]} {c[1]}={c[2]!r}" for c in METADATA_CASES])  # fmt: skip
+def test_a_history_s_hostile_metadata_is_bad_input(command, field, value, message, history_dir,
+                                                   tmp_path, capsys) -> None:  # fmt: skip
+    import json
+    import shutil
+
+    folder = tmp_path / "h"
+    shutil.copytree(history_dir, folder)
+    manifest = folder / "history.json"
+    info = json.loads(manifest.read_text())
+    info["metadata"][field] = value
+    manifest.write_text(json.dumps(info))
+    before = sha256_of(tmp_path)
+    out = tmp_path / "out"
+    argv = (["export", str(folder), "--out", str(out / "m")] if command == "export"
+            else ["view", str(folder), "--html", str(out / "v.html")])  # fmt: skip
+    status = main(argv)
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert status == 2, err
+    assert err.startswith(f"error: {folder} is damaged: {message}"), err
+    assert err.count("\n") == 1
+    assert sha256_of(tmp_path) == before and not out.exists()
+
+
+def test_a_history_ilic_wrote_loads_with_its_metadata(history_dir) -> None:
+    history = History.load(history_dir)
+    assert history.metadata["sampling_rate"] == 100.0 and history.metadata["samples"] == 51
+
+
+def test_the_viewer_refuses_a_history_s_robot_its_urdf_does_not_describe(
+    history_dir, tmp_path
+) -> None:
+    import json
+    import shutil
+
+    from ilic.errors import HistoryError
+
+    folder = tmp_path / "h"
+    shutil.copytree(history_dir, folder)
+    manifest = folder / "history.json"
+    info = json.loads(manifest.read_text())
+    info["metadata"]["robot"] = "no_such_robot"
+    manifest.write_text(json.dumps(info))
+    with pytest.raises(HistoryError, match="recorded on robot 'no_such_robot', its URDF .* "
+                                           "describes robot 'tt3000'"):  # fmt: skip
+        robot_for_history(History.load(folder))
+
+
+# -- a sweep's dry run checks what the run checks -----------------------------------------
+SWEEP = """name = "s"
+experiment = "small.toml"
+trials = 1
+sampling = "grid"
+
+[[axis]]
+field = "law.L"
+index = [0]
+values = [0.1, 0.2]
+"""
+
+#: (case, (old, new) in SWEEP, options after --dry-run, the start of the message).
+SWEEP_CASES = [
+    ("results in /proc", ('sampling = "grid"', 'sampling = "grid"\nresults = "/proc/r.csv"'),
+     [], "error: cannot write /proc/r.csv: "),
+    ("--results in /proc", None, ["--results", "/proc/x.csv"], "error: cannot write /proc/x.csv"),
+    ("--results under a file", None, ["--results", "{D}/small.toml/x.csv"],
+     "error: cannot write --results {D}/small.toml/x.csv: {D}/small.toml is not a "
+            "directory"),
+    ("histories a file", ('sampling = "grid"', 'sampling = "grid"\nhistories = "t.csv"'),
+     [], "error: cannot keep the points' histories in {D}/t.csv: it is a file"),
+    ("--histories a file", None, ["--histories", "{D}/t.csv"],
+     "error: cannot keep the points' histories in {D}/t.csv: it is a file"),
+    ("--scheduler garbage", None, ["--scheduler", "not a url"],
+     "error: scheduler must be an address [SCHEME://]HOST:PORT (tcp://HOST:8786), got 'not a "
+     "url'"),
+    ("--scheduler without a port", None, ["--scheduler", "tcp://host"],
+     "error: scheduler must be an address"),
+    ("--scheduler of another scheme", None, ["--scheduler", "http://host:8786"],
+     "error: scheduler 'http://host:8786': unknown scheme 'http'"),
+    ("an axis of trials -1", ('field = "law.L"\nindex = [0]\nvalues = [0.1, 0.2]',
+                              'field = "trials"\nvalues = [2, -1]'), [],
+     "error: {D}/sw.toml: at trials = -1: {D}/small.toml, line 2: trials must be an "
+            "integer >= 1, got -1"),
+    ("an axis of sampling rates 0", ('field = "law.L"\nindex = [0]\nvalues = [0.1, 0.2]',
+                                     'field = "trial.sampling_rate"\nvalues = [100.0, 0.0]'), [],
+     "error: {D}/sw.toml: axis 'trial.sampling_rate' = 0.0: no experiment builds with it: "),
+    ("an axis of delays beyond the trial",
+     ('field = "law.L"\nindex = [0]\nvalues = [0.1, 0.2]', 'field = "plant.delay"\n'
+      "values = [0, 1000]"), [], "error: {D}/sw.toml: axis 'plant.delay' = 1000: no experiment "
+     "builds with it: "),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("case", "change", "options", "message"), SWEEP_CASES,
+                         ids=[c[0] for c in SWEEP_CASES])  # fmt: skip
+def test_a_sweep_s_dry_run_refuses_what_its_run_would(case, change, options, message, inputs,
+                                                      monkeypatch, capsys) -> None:  # fmt: skip
+    monkeypatch.chdir(inputs)
+    old, new = change or ('name = "s"', 'name = "s"')
+    assert old in SWEEP, case
+    sweep = inputs / "sw.toml"
+    sweep.write_text(SWEEP.replace(old, new, 1))
+    before = sha256_of(inputs)
+    extra = [o.replace("{D}", str(inputs)) for o in options]
+    if "--results" not in extra and "results" not in new:
+        extra += ["--results", str(inputs / "out" / "r.csv")]
+    status = main(["sweep", str(sweep), "--dry-run", *extra])
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert status == 2, (case, err)
+    assert err.count("\n") == 1 and err.startswith(message.replace("{D}", str(inputs))), err
+    assert sha256_of(inputs) == before and not (inputs / "out").exists()
+
+
+def test_a_sweep_s_dry_run_of_a_good_sweep_still_says_what_would_run(
+    inputs, monkeypatch, capsys
+) -> None:
+    monkeypatch.chdir(inputs)
+    (inputs / "sw.toml").write_text(SWEEP)
+    before = sha256_of(inputs)
+    assert (
+        main(
+            [
+                "sweep",
+                str(inputs / "sw.toml"),
+                "--dry-run",
+                "--results",
+                str(inputs / "out" / "r.csv"),
+                "--scheduler",
+                "tcp://127.0.0.1:8786",
+            ]
+        )
+        == 0
+    )
+    assert "2 points to run" in capsys.readouterr().out
+    assert sha256_of(inputs) == before and not (inputs / "out").exists()
+
+
+# -- the API, more ------------------------------------------------------------------------
+def test_the_api_refuses_booleans_shapes_and_empty_lists_naming_the_argument(
+    inputs, history_dir, tmp_path, monkeypatch
+) -> None:
+    import dataclasses
+
+    from ilic.experiments.compare import readme_table
+    from ilic.io import Checkpoints, read_log
+    from ilic.viz import LiveView
+
+    monkeypatch.chdir(tmp_path)  # nothing may be written
+    record = History.load(history_dir)[0]
+    cases = [
+        (lambda: ilic.TargetImpedance(True, True, True), "inertia \\(M_m\\) must be numeric, "
+         "got booleans: True"),
+        (lambda: ilic.TargetImpedance([50.0, True, 40.0], [1.0] * 3, [1.0] * 3),
+         "inertia \\(M_m\\) must be numeric, got booleans"),
+        (lambda: ilic.FeedbackGains(np.array([True, True, True]), [1.0] * 3),
+         "must be numeric, got booleans"),
+        (lambda: ilic.LearningLaw(np.zeros((3, 3, 3))), "learning gain L must be a diagonal "
+         "\\(m,\\) or an \\(n, m\\) matrix, got shape \\(3, 3, 3\\)"),
+        (lambda: ilic.learn(None, None, 1, progress="yes"), "setup must be an ilic.Setup"),
+        (lambda: read_log(inputs / "log.csv", [], ("joint1",)), "joints must name at least "
+         "one, got an empty list"),
+        (lambda: read_log(inputs / "log.csv", JOINTS, ()), "axes must name at least one"),
+        (lambda: read_log(inputs / "log.csv", ["joint1", "joint1"], JOINTS),
+         "joints must be distinct, non-empty names, got 'joint1' twice"),
+        (lambda: Checkpoints([]), "paths must name at least one history, got an empty list"),
+        (lambda: dataclasses.replace(record, q=np.zeros((5, 3))), "TrialRecord.q must have "
+         "shape \\(51, 3\\) like q, got \\(5, 3\\)"),
+        (lambda: dataclasses.replace(record, w=np.zeros((51, 2))), "TrialRecord.xd must have "
+         "shape \\(51, 2\\) like x|TrialRecord.w must have shape \\(51, 3\\)"),
+        (lambda: dataclasses.replace(record, contact=np.zeros(3, dtype=bool)),
+         "TrialRecord.contact must have shape \\(51,\\)"),
+        (lambda: LiveView("x"), "port must be an integer in 0..65535 or None"),
+        (lambda: LiveView(fps=True), "fps must be a positive number"),
+        (lambda: LiveView(ghost="x"), "ghost must be 'auto'"),
+        (lambda: readme_table("x"), "figure must be the path of a .png file, got 'x'"),
+        (lambda: readme_table("x.png", trials=0), "trials must be an integer >= 1, got 0"),
+        (lambda: readme_table("/proc/x.png"), "cannot write /proc/x.png"),
+    ]  # fmt: skip
+    for make, message in cases:
+        with pytest.raises(IlicError, match=message):
+            make()
+    assert not any(tmp_path.iterdir())
+    LiveView(None)  # the first free port from 7000: not an error
+
+
+def test_learn_refuses_progress_that_is_not_a_boolean(history_dir) -> None:
+    history = History.load(history_dir)
+    from ilic.experiments.source import experiment_from_history
+
+    experiment = experiment_from_history(history, str(history_dir))
+    with pytest.raises(InputError, match="progress must be True or False, got str 'yes'"):
+        ilic.learn(experiment.setup, experiment.law, 1, progress="yes")
