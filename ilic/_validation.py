@@ -278,6 +278,19 @@ def names(value: object, name: str, *, distinct: bool = False) -> list[str]:
     return list(value)
 
 
+def column_names(value: object, name: str) -> list[str]:
+    """Names that head a CSV file's columns: :func:`names` (distinct, non-empty), each
+    without a comma, a quote or a control character (which would split or break the
+    header)."""
+    given = names(value, name, distinct=True)
+    for item in given:
+        bad = next((c for c in item if c in ',"' or not c.isprintable()), None)
+        if bad is not None or item != item.strip():
+            why = f"it holds {bad!r}" if bad is not None else "it starts or ends with a space"
+            raise InputError(f"{name}: {item!r} cannot name a CSV column: {why}")
+    return given
+
+
 def boolean(value: object, name: str) -> bool:
     """True or False (a Python or numpy boolean, not a string or a number)."""
     if not isinstance(value, bool | np.bool_):

@@ -238,7 +238,7 @@ def write_log(
     """Write a trial log (full float precision, atomically); the u columns when it has u.
     ``joints`` names q's columns and ``axes`` F's: one name each."""
     check.instance(log, TrialLog, "log", "an ilic TrialLog")
-    joints, axes = check.names(joints, "joints"), check.names(axes, "axes")
+    joints, axes = check.column_names(joints, "joints"), check.column_names(axes, "axes")
     for name, names, columns in (("joints", joints, log.q.shape[1]),
                                  ("axes", axes, log.force.shape[1])):  # fmt: skip
         if len(names) != columns:
@@ -319,7 +319,7 @@ def write_feedforward(path: str | os.PathLike, time: np.ndarray, m: np.ndarray, 
 
 def feedforward_csv(path: str | os.PathLike, time: np.ndarray, m: np.ndarray, joints) -> bytes:
     """The bytes :func:`write_feedforward` writes to ``path`` (named in its errors)."""
-    joints = check.names(joints, "joints")
+    joints = check.column_names(joints, "joints")
     time, m = _numeric(time, "time", 1), _numeric(m, "m", 2)
     if m.shape != (time.size, len(joints)):
         raise InputError(f"m must have shape ({time.size}, {len(joints)}) (time's samples x "
