@@ -399,7 +399,7 @@ def test_the_api_refuses_booleans_shapes_and_empty_lists_naming_the_argument(
     import dataclasses
 
     from ilic.experiments.compare import readme_table
-    from ilic.io import Checkpoints, read_log
+    from ilic.io import Checkpoints, read_log, write_feedforward, write_log
     from ilic.viz import LiveView
 
     monkeypatch.chdir(tmp_path)  # nothing may be written
@@ -420,6 +420,14 @@ def test_the_api_refuses_booleans_shapes_and_empty_lists_naming_the_argument(
         (lambda: read_log(inputs / "log.csv", ["joint1", "joint1"], JOINTS),
          "joints must be distinct, non-empty names, got 'joint1' twice"),
         (lambda: Checkpoints([]), "paths must name at least one history, got an empty list"),
+        (lambda: write_feedforward("m.csv", np.arange(3.0), np.zeros((3, 3)), ["a,b", "c", "d"]),
+         "joints: 'a,b' cannot name a CSV column: it holds ','"),
+        (lambda: write_log("l.csv", read_log(inputs / "log.csv", JOINTS, JOINTS),
+                           ["a\nb", "c", "d"], JOINTS),
+         "joints: 'a.nb' cannot name a CSV column: it holds '.n'"),
+        (lambda: write_log("l.csv", read_log(inputs / "log.csv", JOINTS, JOINTS),
+                           ["", "c", "d"], JOINTS),
+         "joints must be distinct, non-empty names, got an empty name ''"),
         (lambda: dataclasses.replace(record, q=np.zeros((5, 3))), "TrialRecord.q must have "
          "shape \\(51, 3\\) like q, got \\(5, 3\\)"),
         (lambda: dataclasses.replace(record, w=np.zeros((51, 2))), "TrialRecord.xd must have "
