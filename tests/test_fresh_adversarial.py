@@ -69,7 +69,7 @@ FILE_CASES = [
      "reference.duration: 1e+308 is beyond ±1e+15"),
     ("a duration of 1e14 s",
      ("[0.5, 0.01, 2.1, 1.8]]", "[0.5, 0.01, 2.1, 1.8]]\nduration = 1e14"),
-     "a trial of 10000000000000001 samples x 3 joints would need about"),
+     "trial: a trial of 10000000000000001 samples x 3 joints would need about"),
     ("1e17 trials", ("trials = 2", "trials = 100000000000000000"),
      "trials: 100000000000000000 trials would need about"),
     ("-1 trials", ("trials = 2", "trials = -1"), "trials must be an integer >= 1, got -1"),

@@ -980,7 +980,7 @@ def _joint_experiment(spec: ExperimentSpec, robot):
     from ilic.experiments.experiment import Experiment
     from ilic.io.text import load_trajectory
     from ilic.reference import paper_reference
-    from ilic.sim.setup import FeedbackGains, Setup, samples_within
+    from ilic.sim.setup import FeedbackGains, Setup, check_trial_size, samples_within
     from ilic.tasks.joint_space import JointSpace
 
     task = JointSpace(robot)
@@ -1007,6 +1007,7 @@ def _joint_experiment(spec: ExperimentSpec, robot):
         duration = reference.duration
         samples = _build("trial", spec, lambda s: samples_within(duration, fs))
     settings = _build("trial", spec, _settings, duration, samples)
+    _build("trial", spec, lambda s: check_trial_size(settings.samples, n, task.dim))
     target = _build("target", spec, _target, task.dim)
     environment = _build("environment", spec, _plane, task.axis_names)
     sensing = _build("sensing", spec, _sensing, n, task.dim)
