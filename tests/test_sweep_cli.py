@@ -149,8 +149,8 @@ def test_bad_inputs(sweep_file, tmp_path, capsys) -> None:
         )
     for extra in (["--dry-run"], ["--workers", "1"]):  # refused before any point runs
         assert one_line_error(capsys, ["sweep", str(sweep_file), "--results", str(tmp_path /
-                                       "k.csv"), "--set", "trials=100000000", *extra]).startswith(
-            f"error: {sweep_file}: 100000000 trials of 300 samples x 3 joints (each point's run) "
+                                       "k.csv"), "--set", "trials=5000000", *extra]).startswith(
+            f"error: {sweep_file}: 5000000 trials of 300 samples x 3 joints (each point's run) "
             "would need about"
         )  # fmt: skip
     assert not (tmp_path / "k.csv").exists()
