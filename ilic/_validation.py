@@ -64,6 +64,12 @@ def within_budget(estimate: float, what: str) -> None:
         )
 
 
+#: The largest magnitude of a number given as text (an experiment file's, an option's):
+#: beyond it the sums and products of a trial's physical quantities (a stiffness times a
+#: distance, an inertia's inverse times a force, a rate squared) overflow float64.
+MAX_MAGNITUDE = 1e15
+
+
 def _refuse_non_numeric(value: object, name: str) -> None:
     """Strings, None and complex numbers are not real arrays, whatever numpy makes of them."""
     if value is None or isinstance(value, str | bytes):

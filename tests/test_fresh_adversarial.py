@@ -128,6 +128,11 @@ STEP = ["learn-step", "--state", "{D}/s.npz", "--out", "{D}/out/m.csv"]
 
 #: (case, argv with {D} for the inputs' folder, the start of the message on stderr).
 OPTION_CASES = [
+    ("check-gains: --Mm 1e308", ["check-gains", "--fs", "100", "--Mm", "1e308", "--Cm",
+     "200,200,200", "--Km", "800,1000,1000", "--L", "0.5"],
+     "error: --Mm: 1e+308 is beyond ±1e+15, where the trial's arithmetic overflows"),
+    ("check-gains: --L 1e308", ["check-gains", "--fs", "100", "--Mm", "50,40,40", "--Cm",
+     "200,200,200", "--Km", "800,1000,1000", "--L", "1e308"], "error: --L: 1e+308 is beyond"),
     ("learn-step: a log row longer than its header", [*STEP, "--log", "{D}/long_row.csv"],
      "error: {D}/long_row.csv, line 11: 11 values, but the header names 10 columns"),
     ("learn-step: --start with a CSV log", [*STEP, "--log", "{D}/log.csv", "--start", "1.0"],

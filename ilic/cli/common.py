@@ -343,6 +343,10 @@ def parse_rectangular(text: str, n: int, m: int) -> np.ndarray:
     array = np.array(rows) if rows and all(len(r) == len(rows[0]) for r in rows) else None
     if array is None or array.shape != (n, m):
         raise BadInput(f"--L: expected a {n}x{m} matrix (rows separated by ';'), got {text!r}")
+    from ilic._validation import MAX_MAGNITUDE
+
+    if not np.all(np.isfinite(array)) or np.abs(array).max() > MAX_MAGNITUDE:
+        raise BadInput(f"--L: values must be finite and within ±{MAX_MAGNITUDE:g}, got {text!r}")
     return array
 
 

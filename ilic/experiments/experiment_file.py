@@ -531,9 +531,8 @@ def _check_kinds(data: dict[str, Any], fail) -> None:
                                f"nothing: drop it")  # fmt: skip
 
 
-#: The largest magnitude of a number in an experiment file: beyond it the trial's sums and
-#: products of physical quantities (a stiffness times a distance, a rate squared) overflow.
-MAX_MAGNITUDE = 1e15
+#: The largest magnitude of a number in an experiment file (:data:`ilic._validation.MAX_MAGNITUDE`).
+MAX_MAGNITUDE = check.MAX_MAGNITUDE
 
 
 def _check_value(key: str, rule: Key, value: Any, fail) -> None:

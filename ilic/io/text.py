@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ilic._validation import MAX_MAGNITUDE
 from ilic.environments.base import Environment
 from ilic.environments.compliant_surface import CompliantSurface
 from ilic.environments.free_space import FreeSpace
@@ -36,6 +37,10 @@ def parse_matrix(text: str, size: int, name: str) -> np.ndarray:
         raise InputError(f"{name}: empty matrix")
     if any(not np.isfinite(v) for row in values for v in row):
         raise InputError(f"{name}: values must be finite, got {text!r}")
+    huge = next((v for row in values for v in row if abs(v) > MAX_MAGNITUDE), None)
+    if huge is not None:
+        raise InputError(f"{name}: {huge:g} is beyond ±{MAX_MAGNITUDE:g}, where the trial's "
+                         "arithmetic overflows")  # fmt: skip
     if len(values) == 1:
         row = values[0]
         if len(row) == 1:
