@@ -283,6 +283,23 @@ def test_a_history_s_hostile_metadata_is_bad_input(command, field, value, messag
     assert sha256_of(tmp_path) == before and not out.exists()
 
 
+def test_export_never_replaces_a_file_that_is_not_an_export(history_dir, inputs, tmp_path,
+                                                             capsys) -> None:  # fmt: skip
+    """--out STEM names STEM.csv and STEM.npz: a trajectory or a learner state there stays."""
+    before = sha256_of(inputs)
+    for stem, name, what in (("t", "t.csv", "a file with the header 'time,joint1"),
+                             ("s", "s.npz", "an archive of other arrays")):  # fmt: skip
+        status = main(["export", str(history_dir), "--out", str(inputs / stem)])
+        err = capsys.readouterr().err
+        assert status == 2 and err.count("\n") == 1, err
+        assert err.startswith(f"error: refusing to replace {inputs / name}: it is {what}"), err
+    assert sha256_of(inputs) == before
+    out = tmp_path / "again"
+    for _ in range(2):  # an earlier export is replaced
+        assert main(["export", str(history_dir), "--out", str(out)]) == 0
+    capsys.readouterr()
+
+
 def test_a_history_ilic_wrote_loads_with_its_metadata(history_dir) -> None:
     history = History.load(history_dir)
     assert history.metadata["sampling_rate"] == 100.0 and history.metadata["samples"] == 51

@@ -117,6 +117,7 @@ class ExportedFeedforward:
         """Write ``stem.csv`` and ``stem.npz`` (arrays time, m, q_d, v_d, joints), each
         atomically; a non-finite value is refused (a rig must never read NaN)."""
         csv_path, npz_path = export_files(stem)
+        check_replaceable(csv_path, npz_path)
         table = np.column_stack([self.time, self.m, self.q_d, self.v_d])
         if not np.all(np.isfinite(table)):
             row, column = (int(i) for i in np.argwhere(~np.isfinite(table))[0])
@@ -133,6 +134,42 @@ class ExportedFeedforward:
             "joints": np.array(self.joints),
         })  # fmt: skip
         return csv_path, npz_path
+
+
+#: The arrays of an exported feedforward's ``.npz``.
+EXPORT_ARRAYS = ("time", "m", "q_d", "v_d", "joints")
+
+
+def check_replaceable(csv_path: Path, npz_path: Path) -> None:
+    """Refuse to replace, under the names a stem gives, a file that is not an earlier
+    export: a ``.csv`` whose header is not ``time,m_...``, an ``.npz`` that does not hold
+    exactly :data:`EXPORT_ARRAYS` (a learner state, a history, a trajectory named as the
+    stem). A missing file, or an export, may be replaced. OutputError names the file."""
+    import zipfile
+
+    from ilic.errors import OutputError
+
+    def refuse(path: Path, what: str) -> OutputError:
+        return OutputError(f"refusing to replace {path}: it is {what}, not an exported "
+                           "feedforward; give --out another stem")  # fmt: skip
+
+    if csv_path.is_file():
+        try:
+            with open(csv_path, "rb") as handle:
+                first = handle.read(4096).split(b"\n", 1)[0].decode("utf-8", "replace")
+        except OSError:
+            first = ""
+        if not first.strip().startswith("time,m_"):
+            raise refuse(csv_path, f"a file with the header {first.strip()[:40]!r}")
+    if npz_path.is_file():
+        try:
+            with zipfile.ZipFile(npz_path) as archive:
+                names = sorted(archive.namelist())
+        except (OSError, zipfile.BadZipFile):
+            names = None
+        if names != sorted(f"{a}.npy" for a in EXPORT_ARRAYS):
+            raise refuse(npz_path, "an archive of other arrays" if names is not None
+                         else "not an .npz archive")  # fmt: skip
 
 
 def export_files(stem: str | os.PathLike) -> tuple[Path, Path]:
