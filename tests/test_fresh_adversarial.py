@@ -128,6 +128,10 @@ STEP = ["learn-step", "--state", "{D}/s.npz", "--out", "{D}/out/m.csv"]
 
 #: (case, argv with {D} for the inputs' folder, the start of the message on stderr).
 OPTION_CASES = [
+    ("robot-info: --q 1e308", ["robot-info", "tt3000", "--q", "1e308,0,0"],
+     "error: --q: joint1 = 1e+308 is far outside joint1's range"),
+    ("run: --port -5 without --view", ["run", "{D}/small.toml", "--trials", "1", "--port", "-5",
+     "--no-figures", "--no-viewer", "--out", "{D}/out/r"], "error: --port must be in 1..65535"),
     ("check-gains: --Mm 1e308", ["check-gains", "--fs", "100", "--Mm", "1e308", "--Cm",
      "200,200,200", "--Km", "800,1000,1000", "--L", "0.5"],
      "error: --Mm: 1e+308 is beyond ±1e+15, where the trial's arithmetic overflows"),
@@ -477,3 +481,10 @@ def test_learn_refuses_progress_that_is_not_a_boolean(history_dir) -> None:
     experiment = experiment_from_history(history, str(history_dir))
     with pytest.raises(InputError, match="progress must be True or False, got str 'yes'"):
         ilic.learn(experiment.setup, experiment.law, 1, progress="yes")
+
+
+def test_view_refuses_an_empty_trials_list(history_dir, tmp_path, capsys) -> None:
+    out = tmp_path / "v.html"
+    assert main(["view", str(history_dir), "--trials", "", "--html", str(out)]) == 2
+    assert capsys.readouterr().err == "error: --trials must name trials (e.g. 0,-1), got ''\n"
+    assert not out.exists()

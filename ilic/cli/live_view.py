@@ -10,6 +10,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
+from ilic.cli.common import BadInput
 from ilic.cli.view import add_server_options, check_server_options
 
 
@@ -29,6 +30,8 @@ def live_view(args: argparse.Namespace) -> Iterator[Any]:
     """The open :class:`ilic.viz.live.LiveView` of ``--view`` (None without it), closed on
     exit. Call :func:`finish` with the summary once learning is done."""
     if not args.view:
+        if args.port is not None and not 1 <= args.port <= 65535:  # ignored, but still wrong
+            raise BadInput(f"--port must be in 1..65535, got {args.port}")
         yield None
         return
     check_server_options(args)

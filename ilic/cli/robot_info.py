@@ -52,6 +52,16 @@ def configuration(robot, text: str) -> np.ndarray:
         ) from None
     if len(values) != robot.nv:
         raise BadInput(f"--q needs {robot.nv} values (one per joint), got {len(values)}")
+    from ilic._validation import MAX_MAGNITUDE
+
+    far = robot.far_outside_range(np.atleast_2d(np.asarray(values, dtype=float)))
+    huge = next((v for v in values if abs(v) > MAX_MAGNITUDE), None)
+    if far is not None or huge is not None:
+        j = far[1] if far is not None else values.index(huge)
+        joint = robot.joint_names[j]
+        lower, upper = robot.lower_limits[j], robot.upper_limits[j]
+        raise BadInput(f"--q: {joint} = {values[j]:.6g} is far outside {joint}'s range "
+                       f"[{lower:.6g}, {upper:.6g}] (the URDF's limits)")  # fmt: skip
     return robot.configuration(values, "--q")
 
 

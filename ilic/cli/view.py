@@ -80,6 +80,8 @@ def check_server_options(args: argparse.Namespace) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run ``ilic view`` with parsed arguments."""
     trials = None
+    if args.trials is not None and not args.trials.strip():
+        raise BadInput("--trials must name trials (e.g. 0,-1), got ''")
     if args.trials:
         try:
             trials = [int(k) for k in args.trials.split(",")]
