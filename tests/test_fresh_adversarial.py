@@ -361,8 +361,8 @@ SWEEP_CASES = [
      "error: scheduler 'http://host:8786': unknown scheme 'http'"),
     ("an axis of trials -1", ('field = "law.L"\nindex = [0]\nvalues = [0.1, 0.2]',
                               'field = "trials"\nvalues = [2, -1]'), [],
-     "error: {D}/sw.toml: at trials = -1: {D}/small.toml, line 2: trials must be an "
-            "integer >= 1, got -1"),
+     "error: {D}/sw.toml: at trials = -1: {D}/small.toml, line 2: trials: trials must be "
+            "an integer >= 1, got -1"),
     ("an axis of sampling rates 0", ('field = "law.L"\nindex = [0]\nvalues = [0.1, 0.2]',
                                      'field = "trial.sampling_rate"\nvalues = [100.0, 0.0]'), [],
      "error: {D}/sw.toml: axis 'trial.sampling_rate' = 0.0: no experiment builds with it: "),

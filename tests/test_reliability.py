@@ -232,7 +232,9 @@ CASES = [
     ("a trajectory starting at 5 s", [*CHECK[:2], "{D}/t5.csv", "--fs", FS, *GAINS, "--L",
      "0.5"], 2, "error: {D}/t5.csv, line 2: time must start at 0 s (the trial's first sample), "
      "got 5 s"),
-    ("--Kp 1e308", [*CHECK, "--Kp", "1e308", "--Kv", "1e308"], 2, "error: the monotonic "
+    ("--Kp 1e308", [*CHECK, "--Kp", "1e308", "--Kv", "1e308"], 2, "error: --Kp: 1e+308 is "
+     "beyond ±1e+15, where the trial's arithmetic overflows"),
+    ("--Kp 1e14", [*CHECK, "--Kp", "1e14", "--Kv", "1e14"], 2, "error: the monotonic "
      "check's loop I + P(jω) Q L is not finite at"),
     ("--q-cutoff 1e-300", [*CHECK, "--q-cutoff", "1e-300"], 2,
      "error: --q-cutoff must be at least 0.1 cycle per trial, 0.1667 Hz, got 1e-300"),
@@ -245,7 +247,8 @@ CASES = [
     ("experiment: inf in a list", ["simulate", "{D}/inf_kp.toml", "--log-out", "{D}/l.csv"], 2,
      "error: {D}/inf_kp.toml, line 31: gains.kp must be finite, got inf"),
     ("experiment: natural_frequency 1e308", ["simulate", "{D}/omega.toml", "--log-out",
-     "{D}/l.csv"], 2, "error: {D}/omega.toml, line 22: target: damping (C_m) must be finite"),
+     "{D}/l.csv"], 2, "error: {D}/omega.toml, line 24: target.natural_frequency: 1e+308 is "
+     "beyond ±1e+15"),
     ("experiment: a reference ending at 1e308 s", ["simulate", "{D}/endless.toml",
      "--log-out", "{D}/l.csv"], 2, "error: {D}/endless.toml, line 45: trial: a trial of 1e+308 s"),
     ("export --rate 1e9", ["export", "{D}/h.npz", "--rate", "1e9", "--out", "{D}/m"], 2,

@@ -480,7 +480,7 @@ SMALLEST_RECORD = 2 * (8 * (7 + 7) + 1 + 1)
 
 def _check_trials(trials: int, fail) -> None:
     if trials < 1:
-        raise fail("trials", f"trials must be an integer >= 1, got {trials}")
+        raise fail("trials", f"trials: trials must be an integer >= 1, got {trials}")
     try:
         check.within_budget(trials * SMALLEST_RECORD, f"{trials} trials")
     except BudgetError as e:
