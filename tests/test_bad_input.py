@@ -344,7 +344,7 @@ def api_cases() -> list[tuple]:
         (lambda: write_log("/nonexistent/l.csv", log, "joint1", JOINTS), InputError,
          "joints must be a list of names, got 'joint1'"),
         (lambda: write_log("/nonexistent/l.csv", log, ["a", "a", "b"], JOINTS), InputError,
-         "joints names a column twice"),
+         "joints must be distinct, non-empty names, got .a. twice"),
         (lambda: write_log(None, log, JOINTS, JOINTS), InputError, "path must be a file's path"),
         (lambda: write_log("l.csv", "log", JOINTS, JOINTS), InputError, "log must be an ilic "
          "TrialLog"),
