@@ -178,6 +178,13 @@ def _short(value: object) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
+def _check_width(row: list[str], header: list[str], path: Path, number: int) -> None:
+    """Refuse a row with values beyond the header's columns (whose columns are they?)."""
+    if any(cell.strip() for cell in row[len(header) :]):
+        raise LogError(f"{path}, line {number}: {len(row)} values, but the header names "
+                       f"{len(header)} columns")  # fmt: skip
+
+
 def _header(first: list[str], path: Path) -> list[str]:
     """A CSV file's header (its first row), refused when a column is named twice (which one
     is meant?)."""
@@ -231,7 +238,7 @@ def write_log(
     """Write a trial log (full float precision, atomically); the u columns when it has u.
     ``joints`` names q's columns and ``axes`` F's: one name each."""
     check.instance(log, TrialLog, "log", "an ilic TrialLog")
-    joints, axes = check.names(joints, "joints"), check.names(axes, "axes")
+    joints, axes = check.column_names(joints, "joints"), check.column_names(axes, "axes")
     for name, names, columns in (("joints", joints, log.q.shape[1]),
                                  ("axes", axes, log.force.shape[1])):  # fmt: skip
         if len(names) != columns:
@@ -250,7 +257,8 @@ def write_log(
 def read_log(path: str | os.PathLike, joints: list[str], axes: tuple[str, ...]) -> TrialLog:
     """Read and check a trial log; errors name the file, the line and the problem."""
     path = _as_path(path, "path")
-    joints, axes = check.names(joints, "joints"), tuple(check.names(axes, "axes"))
+    joints = check.names(joints, "joints", distinct=True)
+    axes = tuple(check.names(axes, "axes", distinct=True))
     rows = read_csv_rows(path, "log file", LogError)
     lines = iter(rows)
     first = next(lines, None)
@@ -278,6 +286,7 @@ def read_log(path: str | os.PathLike, joints: list[str], axes: tuple[str, ...]) 
     for number, row in enumerate(lines, start=2):
         if not row or all(not cell.strip() for cell in row):
             continue
+        _check_width(row, header, path, number)
         try:
             values = [float(row[i]) for i in index]
         except (ValueError, IndexError):
@@ -310,7 +319,7 @@ def write_feedforward(path: str | os.PathLike, time: np.ndarray, m: np.ndarray, 
 
 def feedforward_csv(path: str | os.PathLike, time: np.ndarray, m: np.ndarray, joints) -> bytes:
     """The bytes :func:`write_feedforward` writes to ``path`` (named in its errors)."""
-    joints = check.names(joints, "joints")
+    joints = check.column_names(joints, "joints")
     time, m = _numeric(time, "time", 1), _numeric(m, "m", 2)
     if m.shape != (time.size, len(joints)):
         raise InputError(f"m must have shape ({time.size}, {len(joints)}) (time's samples x "
@@ -344,6 +353,7 @@ def read_feedforward(path: str | os.PathLike, joints: list[str]) -> tuple[np.nda
     for number, row in enumerate(lines, start=2):
         if not row or all(not cell.strip() for cell in row):
             continue
+        _check_width(row, header, path, number)
         try:
             numbers = [float(row[i]) for i in index]
         except (ValueError, IndexError):

@@ -12,6 +12,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ilic.errors import HistoryError, InputError, JointNotFoundError
+from ilic.io.files import check_regular_file
 from ilic.io.history import History
 from ilic.robot import BUNDLED_ROBOTS, RobotModel, example_robot_names, load_robot
 
@@ -23,6 +24,9 @@ MAX_SIDE_BY_SIDE = 6
 
 def load_history(path: str | os.PathLike) -> History:
     """Read a history for viewing (read only); a missing or damaged file is a HistoryError."""
+    if not isinstance(path, str | os.PathLike):
+        raise InputError(f"path: a history's path must be a path, got {type(path).__name__} "
+                         f"{path!r}")  # fmt: skip
     path = Path(path)
     try:
         history = History.load(path)
@@ -35,6 +39,12 @@ def load_history(path: str | os.PathLike) -> History:
     return history
 
 
+def _check_history(history: object) -> None:
+    if not isinstance(history, History):
+        raise InputError(f"history must be an ilic History (ilic.io.History.load(path)), got "
+                         f"{type(history).__name__} {history!r:.60}")  # fmt: skip
+
+
 def robot_for_history(
     history: History, robot: str | os.PathLike | RobotModel | None = None, *, label: str = ""
 ) -> RobotModel:
@@ -45,6 +55,7 @@ def robot_for_history(
     URDF path or RobotModel) must have the history's joints, or a HistoryError says which
     robot the history belongs to. ``label`` names the history in messages.
     """
+    _check_history(history)
     meta = history.metadata
     label = label or "the history"
     recorded = meta.get("robot")
@@ -83,8 +94,13 @@ def _robot_from_metadata(meta: dict[str, Any], locked: dict[str, float], label: 
         model = load_robot(name, locked_joints=locked)
         if urdf is None or not urdf.is_file() or _same_file(urdf, model.urdf_path):
             return model
-    if urdf is not None and urdf.is_file():
-        return load_robot(urdf, locked_joints=locked)
+    if urdf is not None and os.path.lexists(urdf):
+        check_regular_file(urdf, f"{label}'s URDF", HistoryError, factor=1)
+        model = load_robot(urdf, locked_joints=locked)
+        if not known and model.name != name:
+            raise HistoryError(f"{label} was recorded on robot {name!r}, its URDF {urdf} "
+                               f"describes robot {model.name!r}")  # fmt: skip
+        return model
     raise HistoryError(
         f"{label} was recorded on robot {name!r} from {urdf}, which does not exist here; "
         "give the robot (a name or a URDF path)"
@@ -103,6 +119,7 @@ def select_trials(
 ) -> list[int]:
     """Trial indices to show (negative ones count from the end); all by default in a
     sequence, the first and the last side by side."""
+    _check_history(history)
     count = len(history)
     if count == 0:
         raise HistoryError("the history has no trials to show")
