@@ -2,9 +2,16 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
 import ilic
+
+# The tests' subprocesses (``python -m ilic.cli``, ``python -c``) import the installed ilic,
+# never the source tree of the working directory: where ilic is installed from a checkout
+# (not in editable mode), the tree lacks the compiled loop the installed package has.
+os.environ["PYTHONSAFEPATH"] = "1"
 
 
 @pytest.fixture(scope="session")

@@ -17,6 +17,7 @@ import socket
 import stat
 import subprocess
 import sys
+import tempfile
 import zipfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -34,7 +35,6 @@ from ilic.io.files import remove_stale_temporaries, temporary_path, write_atomic
 from ilic.io.history import History
 
 DEEP = 100_000  # levels of nesting: far beyond Python's recursion limit
-REPO = Path(__file__).resolve().parents[1]
 
 
 def sha256_of(folder: Path) -> dict[str, str]:
@@ -369,10 +369,11 @@ def test_a_long_names_stale_temporary_is_removed(tmp_path) -> None:
 
 # -- standard output ------------------------------------------------------------------------
 def ilic_process(argv: list[str], stdout: object) -> subprocess.CompletedProcess:
-    environment = {**os.environ, "PYTHONPATH": str(REPO)}
+    """``python -m ilic.cli ARGV`` on the installed ilic (started outside the repository, whose
+    source tree lacks the compiled loop where ilic is installed from it)."""
     return subprocess.run([sys.executable, "-m", "ilic.cli", *argv], stdout=stdout,
-                          stderr=subprocess.PIPE, text=True, env=environment, timeout=60,
-                          check=False)  # fmt: skip
+                          stderr=subprocess.PIPE, text=True, cwd=tempfile.gettempdir(),
+                          timeout=60, check=False)  # fmt: skip
 
 
 @pytest.mark.skipif(not os.path.exists("/dev/full"), reason="no /dev/full")
@@ -393,8 +394,8 @@ def test_stdout_and_stderr_on_a_full_device() -> None:
     of a failed flush at exit)."""
     with open("/dev/full", "w") as full:
         done = subprocess.run([sys.executable, "-m", "ilic.cli", "robot-info", "tt3000"],
-                              stdout=full, stderr=full, env={**os.environ, "PYTHONPATH":
-                              str(REPO)}, timeout=60, check=False)  # fmt: skip
+                              stdout=full, stderr=full, cwd=tempfile.gettempdir(), timeout=60,
+                              check=False)  # fmt: skip
     assert done.returncode == 2
 
 
