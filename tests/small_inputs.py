@@ -19,6 +19,38 @@ GAINS = ["--Mm", "50,40,40", "--Cm", "200,200,200", "--Km", "800,1000,1000"]
 #: The sampling rate [Hz].
 FS = "100"
 
+#: A small experiment: the TT3000 in joint space, two waypoints, 51 samples at 100 Hz.
+SMALL = """name = "small"
+trials = 2
+
+[robot]
+name = "tt3000"
+
+[task]
+kind = "joint"
+
+[reference]
+kind = "waypoints"
+waypoints = [[0.0, 0.0, 2.0, 1.9], [0.5, 0.01, 2.1, 1.8]]
+
+[target]
+inertia = [50.0, 40.0, 40.0]
+damping = [200.0, 200.0, 200.0]
+stiffness = [800.0, 1000.0, 1000.0]
+
+[gains]
+design = "given"
+kp = [16000.0, 2191.0, 444.0]
+kv = [1385.0, 139.0, 28.0]
+
+[law]
+kind = "constant"
+L = [0.5, 0.1, 0.05]
+
+[trial]
+sampling_rate = 100.0
+"""
+
 
 def write_small_inputs(folder: Path) -> None:
     """Write t.csv, arm.urdf, h.npz, hdir/, s.npz, log.csv and exp.toml into ``folder``."""

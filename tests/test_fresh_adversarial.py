@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from small_inputs import FS, SMALL
 
 import ilic
 import ilic.reference
@@ -25,40 +26,8 @@ from ilic.sweep.axis import Axis
 from ilic.sweep.maps import agreement
 from ilic.viz import animate, load_history, port_in_use, robot_for_history, select_trials
 
-FS = "100"
 JOINTS = ["joint1", "joint2", "joint3"]
 
-#: A small experiment: the TT3000 in joint space, two waypoints, 51 samples at 100 Hz.
-SMALL = """name = "small"
-trials = 2
-
-[robot]
-name = "tt3000"
-
-[task]
-kind = "joint"
-
-[reference]
-kind = "waypoints"
-waypoints = [[0.0, 0.0, 2.0, 1.9], [0.5, 0.01, 2.1, 1.8]]
-
-[target]
-inertia = [50.0, 40.0, 40.0]
-damping = [200.0, 200.0, 200.0]
-stiffness = [800.0, 1000.0, 1000.0]
-
-[gains]
-design = "given"
-kp = [16000.0, 2191.0, 444.0]
-kv = [1385.0, 139.0, 28.0]
-
-[law]
-kind = "constant"
-L = [0.5, 0.1, 0.05]
-
-[trial]
-sampling_rate = 100.0
-"""
 
 #: (case, (old text, new text) in SMALL, the start of the message after "FILE, line N: ").
 FILE_CASES = [
