@@ -1,6 +1,7 @@
 """The small inputs of the command-line tests: a TT3000 trajectory on a 60-sample grid at
 100 Hz, its URDF, a 2-trial history (.npz and folder), a learner state made from that URDF,
-a trial log on its grid and the bundled experiment file."""
+a trial log on its grid and the bundled experiment file; and a small experiment file's text
+(:data:`SMALL`) for the cases that edit one."""
 
 from __future__ import annotations
 
