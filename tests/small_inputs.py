@@ -5,6 +5,7 @@ a trial log on its grid and the bundled experiment file; and a small experiment 
 
 from __future__ import annotations
 
+import hashlib
 import shutil
 from pathlib import Path
 
@@ -82,3 +83,26 @@ def write_small_inputs(folder: Path) -> None:
     header = ",".join(["time", *(f"{c}_joint{j}" for c in "qFm" for j in (1, 2, 3))])
     (folder / "log.csv").write_text(header + "\n" + log + "\n")
     shutil.copy(bundled_experiment("tt3000"), folder / "exp.toml")
+
+
+def sha256_of(folder: Path) -> dict[str, str]:
+    """sha256 of every regular file under ``folder``, by its path relative to it (FIFOs and
+    sockets are skipped; a file above 64 MB, such as a sparse one, by its size and
+    modification time)."""
+    digests = {}
+    for path in sorted(folder.rglob("*")):
+        if path.is_file():
+            status = path.stat()
+            digests[str(path.relative_to(folder))] = (
+                f"{status.st_size}:{status.st_mtime_ns}" if status.st_size > 2**26
+                else hashlib.sha256(path.read_bytes()).hexdigest()
+            )  # fmt: skip
+    return digests
+
+
+def assert_refused(status: int, err: str, start: str, case: str = "") -> None:
+    """A command refused its input as bad: exit 2 and one line on stderr that starts with
+    ``start``, no traceback."""
+    assert "Traceback" not in err
+    assert status == 2, (case, err)
+    assert err.count("\n") == 1 and err.startswith(start), err

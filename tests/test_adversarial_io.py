@@ -8,7 +8,6 @@ never hangs, and leaves every input's sha256 unchanged."""
 from __future__ import annotations
 
 import errno
-import hashlib
 import json
 import os
 import shutil
@@ -24,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from small_inputs import FS, GAINS, write_small_inputs
+from small_inputs import FS, GAINS, sha256_of, write_small_inputs
 
 import ilic
 from ilic.cli.main import main
@@ -35,20 +34,6 @@ from ilic.io.files import remove_stale_temporaries, temporary_path, write_atomic
 from ilic.io.history import History
 
 DEEP = 100_000  # levels of nesting: far beyond Python's recursion limit
-
-
-def sha256_of(folder: Path) -> dict[str, str]:
-    """sha256 of every regular file under ``folder`` (FIFOs and sockets are skipped; the
-    sparse 10 GB file by its size and modification time)."""
-    digests = {}
-    for path in sorted(folder.rglob("*")):
-        if path.is_file():
-            status = path.stat()
-            digests[str(path.relative_to(folder))] = (
-                f"{status.st_size}:{status.st_mtime_ns}" if status.st_size > 2**26
-                else hashlib.sha256(path.read_bytes()).hexdigest()
-            )  # fmt: skip
-    return digests
 
 
 def experiment_with(folder: Path, name: str, old: str, new: str) -> None:

@@ -8,7 +8,6 @@ CLI cases: exit 2, one line on stderr (no traceback), every input's sha256 uncha
 
 from __future__ import annotations
 
-import hashlib
 import math
 import shutil
 from dataclasses import replace
@@ -16,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from small_inputs import FS, GAINS, SMALL
+from small_inputs import FS, GAINS, SMALL, assert_refused, sha256_of
 
 import ilic
 import ilic.reference
@@ -162,14 +161,6 @@ def inputs(tmp_path_factory) -> Path:
     return folder
 
 
-def sha256_of(folder: Path) -> dict[str, str]:
-    return {
-        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-        for p in sorted(folder.rglob("*"))
-        if p.is_file()
-    }
-
-
 def run_cli(argv: list[str], capsys) -> tuple[int, str]:
     code = main(argv)
     return code, capsys.readouterr().err
@@ -213,9 +204,7 @@ def test_an_experiment_file_case(case, number, inputs, capsys) -> None:
     before = sha256_of(inputs)
     out = inputs / "out" / f"l{number}.csv"
     status, err = run_cli(["simulate", str(path), "--log-out", str(out)], capsys)
-    assert "Traceback" not in err
-    assert status == 2, (case, err)
-    assert err.count("\n") == 1 and err.startswith(f"error: {path}"), err
+    assert_refused(status, err, f"error: {path}", case)
     assert FILE_CASES[number][2] in err, err
     assert sha256_of(inputs) == before and not out.exists()
 
@@ -226,9 +215,7 @@ def test_an_option_case(case, argv, message, inputs, capsys) -> None:
     before = sha256_of(inputs)
     filled = [a.replace("{D}", str(inputs)) for a in argv]
     status, err = run_cli(filled, capsys)
-    assert "Traceback" not in err
-    assert status == 2, (case, err)
-    assert err.count("\n") == 1 and err.startswith(message.replace("{D}", str(inputs))), err
+    assert_refused(status, err, message.replace("{D}", str(inputs)), case)
     after = sha256_of(inputs)
     assert {k: after.get(k) for k in before} == before  # inputs unchanged
     assert set(after) - set(before) <= {"s.npz.lock"}  # no output (the state's lock may stay)

@@ -9,13 +9,12 @@ output written.
 
 from __future__ import annotations
 
-import hashlib
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
-from small_inputs import FS, SMALL
+from small_inputs import FS, SMALL, assert_refused, sha256_of
 
 import ilic
 import ilic.reference
@@ -85,14 +84,6 @@ def inputs(tmp_path_factory) -> Path:
     return folder
 
 
-def sha256_of(folder: Path) -> dict[str, str]:
-    return {
-        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-        for p in sorted(folder.rglob("*"))
-        if p.is_file()
-    }
-
-
 STEP = ["learn-step", "--state", "{D}/s.npz", "--out", "{D}/out/m.csv"]
 
 #: (case, argv with {D} for the inputs' folder, the start of the message on stderr).
@@ -124,9 +115,7 @@ def test_an_experiment_file_case(case, number, inputs, capsys) -> None:
     out = inputs / "out" / f"l{number}.csv"
     status = main(["simulate", str(path), "--log-out", str(out)])
     err = capsys.readouterr().err
-    assert "Traceback" not in err
-    assert status == 2, (case, err)
-    assert err.count("\n") == 1 and err.startswith(f"error: {path}, line "), err
+    assert_refused(status, err, f"error: {path}, line ", case)
     assert FILE_CASES[number][2] in err, err
     assert sha256_of(inputs) == before and not out.exists()
 
@@ -136,10 +125,7 @@ def test_an_experiment_file_case(case, number, inputs, capsys) -> None:
 def test_an_option_case(case, argv, message, inputs, capsys) -> None:
     before = sha256_of(inputs)
     status = main([a.replace("{D}", str(inputs)) for a in argv])
-    err = capsys.readouterr().err
-    assert "Traceback" not in err
-    assert status == 2, (case, err)
-    assert err.count("\n") == 1 and err.startswith(message.replace("{D}", str(inputs))), err
+    assert_refused(status, capsys.readouterr().err, message.replace("{D}", str(inputs)), case)
     after = sha256_of(inputs)
     assert {k: after.get(k) for k in before} == before  # inputs unchanged
     assert set(after) - set(before) <= {"s.npz.lock"}  # no output (the state's lock may stay)

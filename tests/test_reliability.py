@@ -7,7 +7,6 @@ beyond the memory budget with an IlicError that names the field."""
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import re
@@ -22,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from signal_support import default_signals
-from small_inputs import FS, GAINS, write_small_inputs
+from small_inputs import FS, GAINS, sha256_of, write_small_inputs
 
 import ilic
 from ilic.analysis.design import gravity_gains
@@ -38,15 +37,6 @@ from ilic.io.files import exclusive_lock, remove_stale_temporaries, write_atomic
 from ilic.io.history import History
 from ilic.io.logs import TrialLog
 from ilic.laws.measurement import Measurement
-
-
-def sha256_of(folder: Path) -> dict[str, str]:
-    """sha256 of every file under ``folder`` (symlinks by their target's bytes)."""
-    return {
-        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-        for p in sorted(folder.rglob("*"))
-        if p.is_file()
-    }
 
 
 @pytest.fixture(scope="module")
