@@ -140,10 +140,20 @@ def test_no_trial_crosses_a_limit_and_learning_converges(panda_runs) -> None:
     assert free.rate_share.max() > 1.0 and free.force_share[0] > 1.0
 
 
+def test_on_mujoco_no_trial_crosses_a_limit_and_learning_converges() -> None:
+    """The same limits hold on an engine ilic did not write (the records of the MuJoCo
+    plant's trials), and learning still converges to F_e against its measured surface."""
+    kept = limits_study.mujoco_run()
+    assert kept.stopped is None and len(kept.rate_share) == limits_study.TRIALS
+    assert max(kept.effort_share.max(), kept.rate_share.max(), kept.force_share.max()) <= 1.0
+    assert np.all(kept.reduction >= 10.0)
+    assert abs(kept.peak_force[-1] / kept.target_peak_force - 1) <= 0.05
+
+
 def test_the_docs_table_is_the_runs(panda_runs) -> None:
     """docs/limits.md's table (written by the report) within a factor of two of a fresh run."""
     page = (Path(__file__).parents[1] / "docs" / "limits.md").read_text()
-    for run in panda_runs:
+    for run in (*panda_runs, limits_study.mujoco_run()):
         row = next(line for line in page.splitlines() if line.startswith(f"| {run.label} |"))
         cells = [c.strip() for c in row.strip("|").split("|")]
         assert float(cells[2]) == pytest.approx(run.rate_share.max(), rel=0.5)

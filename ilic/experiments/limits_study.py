@@ -3,7 +3,9 @@
 - :func:`table_runs`: the Panda table task on the ``realistic`` plant, 25 trials, with the
   limits of a Franka-like rig (:data:`PANDA_LIMITS`: effort at 80 % of the URDF's, a
   1000 N m/s torque-rate limit, a 60 N force limit) and without any, side by side; every
-  trial's commanded u, its rate and the contact force read from the records.
+  trial's commanded u, its rate and the contact force read from the records;
+  :func:`mujoco_run`: the same with the limits on the MuJoCo plant (an engine ilic did not
+  write: its contact by geometry, its joint friction).
 - :func:`high_rate_runs`: the realistic TT3000 at a learning rate too high (γ = 1.8 on the
   plant-inversion law) with :data:`TT3000_LIMITS`, in the ``check`` mode (the predicted trial
   stops the run before it crosses) and in the ``keep`` mode (the plan keeps the prediction
@@ -15,6 +17,7 @@ docs/limits.md.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from functools import cache
 from typing import Any
@@ -111,6 +114,17 @@ def table_runs(trials: int = TRIALS) -> tuple[LimitRun, LimitRun]:
     return kept, free
 
 
+@cache
+def mujoco_run(trials: int = TRIALS) -> LimitRun:
+    """The Panda table task with :data:`PANDA_LIMITS` on the MuJoCo plant with the realistic
+    differences (F_e against the surface its probe measured)."""
+    from ilic.experiments.cartesian import panda_table
+    from ilic.experiments.scenarios import with_engine, with_scenario
+
+    experiment = with_engine(with_scenario(panda_table(), "realistic"), "mujoco")
+    return learn_within(experiment, PANDA_LIMITS, PANDA_LIMITS, "with limits, on MuJoCo", trials)
+
+
 def tt3000_high_rate(mode: str = "check") -> tuple[Any, Limits]:
     """The realistic TT3000 at γ = :data:`HIGH_RATE` and its limits (``mode``)."""
     from ilic.experiments.surfaces import realistic_experiment
@@ -136,7 +150,7 @@ def high_rate_runs(trials: int = HIGH_RATE_TRIALS) -> tuple[LimitRun, LimitRun]:
     return runs[0], runs[1]
 
 
-def limits_table(runs: tuple[LimitRun, LimitRun]) -> str:
+def limits_table(runs: Sequence[LimitRun]) -> str:
     """docs/limits.md's table of the Panda runs."""
     lines = [
         "| Panda, realistic plant, 25 trials | largest \\|u\\| / limit | largest \\|u̇\\| / "
@@ -174,7 +188,7 @@ def high_rate_table(runs: tuple[LimitRun, LimitRun]) -> str:
 
 
 def main() -> None:
-    print(limits_table(table_runs()))
+    print(limits_table((*table_runs(), mujoco_run())))
     print()
     print(high_rate_table(high_rate_runs()))
 

@@ -259,9 +259,9 @@ def safeguard_section() -> str:
 def limits_section() -> str:
     """The Panda table task within a Franka-like rig's limits, and without
     (:mod:`ilic.experiments.limits_study`, docs/limits.md)."""
-    from ilic.experiments.limits_study import limits_table, table_runs
+    from ilic.experiments.limits_study import limits_table, mujoco_run, table_runs
 
-    return limits_table(table_runs()) + "\n"
+    return limits_table((*table_runs(), mujoco_run())) + "\n"
 
 
 def limits_high_rate_section() -> str:
