@@ -20,7 +20,8 @@ from __future__ import annotations
 import logging
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -135,15 +136,17 @@ def run_sweep(
         own_client, cluster = connect(scheduler, workers)
         client = own_client
     try:
-        report.workers = check_workers(client)
-        report.scheduler = client.scheduler.address
-        _run(client, sweep, tasks, store, report, progress, on_row)
+        with _event_loop_errors_silenced():
+            report.workers = check_workers(client)
+            report.scheduler = client.scheduler.address
+            _run(client, sweep, tasks, store, report, progress, on_row)
     finally:
         store.flush()
-        if own_client is not None:
-            own_client.close()
-        if cluster is not None:
-            cluster.close()
+        with _event_loop_errors_silenced():
+            if own_client is not None:
+                own_client.close()
+            if cluster is not None:
+                cluster.close()
     report.totals = store.results.counts()
     report.seconds = time.monotonic() - began
     return report
@@ -199,6 +202,20 @@ def point_task(
     history = None if histories is None else str(histories.resolve() / f"point_{point.key}.npz")
     return PointTask(sweep.name, fingerprint, point.index, point.key, point.values, data,
                      sweep.growth_tolerance, history=history)  # fmt: skip
+
+
+@contextmanager
+def _event_loop_errors_silenced() -> Iterator[None]:
+    """Keep the errors that Dask's event loop logs through tornado (a callback that fails
+    because Ctrl-C interrupted the call it served) off stderr while a sweep talks to its
+    cluster: the sweep reports what failed in one line, and a point's failure in its row."""
+    logger = logging.getLogger("tornado.application")
+    level = logger.level
+    logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
 
 
 def connect(scheduler: str | None, workers: int | None):
